@@ -1,0 +1,109 @@
+"""The `granpiston` command line. Commands parse, validate and call library functions.
+
+Heavy libraries (numba, scipy, h5py, matplotlib) are imported inside the commands that need
+them, so `granpiston --help` answers at once. Every GranpistonError becomes one line on stderr
+and its exit code, in one place (:class:`_Cli`), never a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+
+from piston_cli import __version__
+from piston_cli.errors import GranpistonError
+
+SET_HELP = "Override a configuration key with a TOML value, e.g. --set alpha=0.95 --set ode.closure=enskog (repeatable)."
+
+
+class _Cli(click.Group):
+    """Maps user-facing errors to one line and an exit code."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except GranpistonError as exc:
+            code = getattr(exc, "exit_code", 1)
+            prefix = "granpiston: " if code == 0 else "granpiston: error: "
+            click.echo(prefix + str(exc), err=True)
+            ctx.exit(code)
+        except KeyboardInterrupt:
+            click.echo("granpiston: interrupted", err=True)
+            ctx.exit(130)
+
+
+@click.group(cls=_Cli, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="granpiston")
+def main():
+    """granpiston: granular gases separated by a free piston.
+
+    Event-driven MD of inelastic hard disks and the macroscopic model of Brito, Renne &
+    Van den Broeck, EPL 70, 29 (2005). Units: k_B = 1, lengths in sigma, masses in m.
+    """
+
+
+def _load(config: str, overrides, model: str | None = None):
+    from piston_cli.config import load_config
+
+    overrides = list(overrides)
+    if model is not None:
+        overrides.append(f'model="{model}"')
+    return load_config(config, overrides)
+
+
+@main.command()
+@click.argument("config", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="Output H5MD file [default: CONFIG name with .h5, in the working directory].")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help=SET_HELP)
+@click.option("--model", type=click.Choice(["md", "ode"]), help="Shortcut for --set model=...")
+@click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
+@click.option("--resume", is_flag=True, help="Continue an interrupted run from its checkpoint (same config).")
+@click.option("--checkpoint-every", type=click.FloatRange(min=0.1), default=60.0, show_default=True, metavar="SECONDS", help="Wall time between MD checkpoints.")
+@click.option("--flush-every", type=click.FloatRange(min=0.0), default=30.0, show_default=True, metavar="SECONDS", help="Wall time between flushes of the output file.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
+def run(config, output, overrides, model, overwrite, resume, checkpoint_every, flush_every, quiet):
+    """Run CONFIG (MD or ODE) and stream the results to an H5MD file."""
+    from piston_cli import runner
+
+    cfg = _load(config, overrides, model)
+    out = Path(output) if output else runner.default_output(config)
+    summary = runner.run(
+        cfg, out, overwrite=overwrite, resume=resume, quiet=quiet,
+        checkpoint_every=checkpoint_every, flush_seconds=flush_every,
+    )
+    if not quiet:
+        click.echo(summary.text())
+
+
+@main.command()
+@click.argument("config", type=click.Path(dir_okay=False))
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help=SET_HELP)
+def validate(config, overrides):
+    """Check CONFIG and print the resolved configuration (TOML)."""
+    from piston_cli.config import to_toml
+
+    cfg = _load(config, overrides)
+    click.echo(to_toml(cfg), nl=False)
+
+
+@main.command()
+@click.argument("config", type=click.Path(dir_okay=False))
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help=SET_HELP)
+@click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
+def theory(config, overrides, as_json):
+    """Print the closed-form theory for CONFIG: gamma, Gamma, t0, roots, eq. 9 collapse."""
+    from piston_cli import theory as th
+
+    cfg = _load(config, overrides)
+    d = th.summary(cfg)
+    if as_json:
+        click.echo(json.dumps(d, indent=2, allow_nan=False, default=str))
+    else:
+        click.echo(th.format_summary(d))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,68 @@
+"""A one-line progress bar on stderr: simulated time on a log scale, rate, ETA.
+
+Long runs cover many decades of time (t = 1 ... 1e7 and beyond), so progress is measured as
+log(1 + t) / log(1 + t_end): equal steps per decade, the way a user reads such a run. The bar is
+drawn only when stderr is a terminal and the run is not --quiet; it redraws at most 5 times per
+second so it costs nothing next to the engine.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+
+def _fmt_seconds(s: float) -> str:
+    if not math.isfinite(s) or s < 0:
+        return "--:--"
+    s = int(s + 0.5)
+    h, rem = divmod(s, 3600)
+    m, sec = divmod(rem, 60)
+    return f"{h}:{m:02d}:{sec:02d}" if h else f"{m:02d}:{sec:02d}"
+
+
+class ProgressBar:
+    """Callable progress sink for :class:`~piston_cli.runtime.RunControl`."""
+
+    def __init__(self, t_end: float, label: str = "", stream=None, min_interval: float = 0.2):
+        self.t_end = t_end
+        self.label = label
+        self.stream = stream if stream is not None else sys.stderr
+        self.min_interval = min_interval
+        self.start = time.monotonic()
+        self._last = 0.0
+        self._drawn = False
+
+    def fraction(self, t: float) -> float:
+        return min(1.0, math.log1p(max(t, 0.0)) / math.log1p(self.t_end))
+
+    def __call__(self, t: float, info: dict) -> None:
+        now = time.monotonic()
+        if now - self._last < self.min_interval and t < self.t_end:
+            return
+        self._last = now
+        frac = self.fraction(t)
+        elapsed = now - self.start
+        eta = elapsed * (1.0 - frac) / frac if frac > 1e-9 else math.inf
+        width = 24
+        filled = int(round(frac * width))
+        bar = "#" * filled + "-" * (width - filled)
+        extra = ""
+        if "collisions_per_s" in info:
+            extra = f"  {info['collisions_per_s'] / 1e6:6.2f} M coll/s"
+        elif "nfev" in info:
+            extra = f"  {info['nfev']} rhs evals"
+        line = (
+            f"\r{self.label}[{bar}] t = {t:10.4g} / {self.t_end:.3g}{extra}  "
+            f"elapsed {_fmt_seconds(elapsed)}  ETA {_fmt_seconds(eta)} "
+        )
+        self.stream.write(line)
+        self.stream.flush()
+        self._drawn = True
+
+    def close(self) -> None:
+        if self._drawn:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._drawn = False

@@ -1,0 +1,293 @@
+"""Run orchestration: output-path checks, the writer's life cycle, signals, the final summary.
+
+This is the only place that decides when an output file is touched:
+1. everything that can fail on bad input (configuration, output path, MD initial placement) is
+   checked before the file is created or an old one removed, so a failed start leaves any
+   existing output untouched;
+2. the file is created with status "running", samples stream into it as the engine goes;
+3. SIGINT/SIGTERM only set a flag: the engine ends at its next block boundary, writes its
+   checkpoint (MD), the file is marked "interrupted" and the run can be resumed with --resume;
+4. any other failure marks the file "failed" and is reported as one line.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from piston_cli import __version__
+from piston_cli.config import RunConfig, to_toml
+from piston_cli.errors import ConfigError, GranpistonError, OutputError, RunInterrupted
+from piston_cli.runtime import RunControl
+from piston_cli.sampling import sample_times
+
+ODE_OBSERVABLES = {
+    "piston/position": np.float64,
+    "piston/velocity": np.float64,
+    "left/temperature": np.float64,
+    "right/temperature": np.float64,
+    "left/force": np.float64,
+    "right/force": np.float64,
+    "energy/kinetic": np.float64,
+    "energy/piston": np.float64,
+    "energy/dissipated": np.float64,
+}
+
+# Stop reasons that end a run normally (status "completed").
+COMPLETED_REASONS = {"t_end", "collapse", "wall_distance", "temperature_ratio", "max_events", "stall"}
+
+
+def default_output(config_path: str | Path) -> Path:
+    """configs/fig1.toml -> ./fig1.h5 (in the working directory)."""
+    return Path(Path(config_path).stem + ".h5")
+
+
+def checkpoint_path(out: Path) -> Path:
+    return out.with_name(out.name + ".ckpt")
+
+
+def check_output(out: Path, *, overwrite: bool, resume: bool) -> None:
+    """Refuse an output path that cannot or must not be written; touches nothing."""
+    if overwrite and resume:
+        raise OutputError("--overwrite and --resume exclude each other")
+    if out.is_dir():
+        raise OutputError(f"{out}: is a directory; give a file name with -o")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(f"{out}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"{out}: directory {parent} is not writable")
+    if out.exists():
+        if resume:
+            if not os.access(out, os.R_OK | os.W_OK):
+                raise OutputError(f"{out}: exists but is not readable and writable")
+            return
+        if not overwrite:
+            raise OutputError(f"{out}: exists; pass --overwrite to replace it or --resume to continue it")
+        if not os.access(out, os.W_OK):
+            raise OutputError(f"{out}: exists and is not writable")
+    elif resume:
+        raise OutputError(f"{out}: nothing to resume (no such file); run without --resume")
+
+
+@contextmanager
+def _signals_to(control: RunControl):
+    """SIGINT/SIGTERM request a clean stop; a second signal stops at once."""
+    previous = {}
+
+    def handler(signum, frame):
+        name = signal.Signals(signum).name
+        if control.stop_requested:  # second signal: the user really wants out
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        control.request_stop(name)
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, handler)
+        except ValueError:  # not the main thread (e.g. inside a worker): no handlers
+            pass
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    out: Path
+    model: str
+    status: str
+    stop_reason: str
+    t_final: float
+    wall_seconds: float
+    X: float
+    T1: float
+    T2: float
+    events: int | None = None
+    collisions: int | None = None
+    collapse_time: float | None = None
+    collapse_side: str | None = None
+    resumed: bool = False
+
+    def text(self) -> str:
+        parts = [f"{self.model.upper()} run {self.status} ({self.stop_reason}) at t = {self.t_final:.6g}"]
+        if self.events is not None:
+            rate = self.collisions / self.wall_seconds if self.wall_seconds > 0 else math.inf
+            parts.append(f"{self.events:,} events, {self.collisions:,} collisions ({rate / 1e6:.2f} M/s)")
+        parts.append(f"wall {self.wall_seconds:.2f} s")
+        parts.append(f"final X = {self.X:.6g}, T1 = {self.T1:.6g}, T2 = {self.T2:.6g}")
+        if self.collapse_time is not None:
+            parts.append(f"collapse of the {self.collapse_side} chamber at t = {self.collapse_time:.6g}")
+        parts.append(f"output {self.out}")
+        return "; ".join(parts) + "."
+
+
+def _stored_config(out: Path) -> tuple[str, str]:
+    import h5py
+
+    try:
+        with h5py.File(out, "r") as f:
+            p = f["parameters"].attrs
+            cfg = p["config"]
+            status = p.get("status", "")
+    except (OSError, KeyError) as exc:
+        raise OutputError(f"{out}: not a granpiston output that can be resumed ({exc})") from None
+    decode = lambda v: v.decode() if isinstance(v, bytes) else str(v)
+    return decode(cfg), decode(status)
+
+
+def _config_difference(a: str, b: str) -> str:
+    import tomllib
+
+    da, db = tomllib.loads(a), tomllib.loads(b)
+    flat = lambda d: {
+        (f"{k}.{kk}" if isinstance(v, dict) else k): vv
+        for k, v in d.items()
+        for kk, vv in (v.items() if isinstance(v, dict) else [(None, v)])
+    }
+    fa, fb = flat(da), flat(db)
+    keys = sorted(k for k in set(fa) | set(fb) if fa.get(k) != fb.get(k))
+    return ", ".join(keys[:6]) + (" ..." if len(keys) > 6 else "")
+
+
+def run(
+    cfg: RunConfig,
+    out: Path,
+    *,
+    overwrite: bool = False,
+    resume: bool = False,
+    quiet: bool = False,
+    checkpoint_every: float = 60.0,
+    flush_seconds: float = 30.0,
+    progress_stream=None,
+) -> RunSummary:
+    """Run one configuration into ``out`` (H5MD). Raises GranpistonError subclasses on bad input."""
+    out = Path(out)
+    check_output(out, overwrite=overwrite, resume=resume)
+    config_toml = to_toml(cfg)
+    ckpt = checkpoint_path(out)
+
+    if resume:
+        stored, status = _stored_config(out)
+        if stored != config_toml:
+            raise ConfigError(
+                f"{out}: the configuration differs from the run stored there ({_config_difference(stored, config_toml)}); "
+                "resume with the same configuration and --set values"
+            )
+        if status == "completed":
+            raise _AlreadyDone(out)
+        if cfg.model == "ode":
+            resume = False  # the ODE is cheap: an unfinished ODE run is simply recomputed
+        elif not ckpt.exists():
+            raise OutputError(f"{ckpt}: no checkpoint to resume from; rerun with --overwrite")
+
+    times = sample_times(cfg.record, cfg.t_end)
+    stream = progress_stream if progress_stream is not None else sys.stderr
+    show = (not quiet) and hasattr(stream, "isatty") and stream.isatty()
+
+    # Everything that can fail on the input is done before the file is touched.
+    if cfg.model == "md":
+        from piston_cli.md import engine as md_engine
+
+        observables = md_engine.MD_OBSERVABLES
+        prepared = None if resume else md_engine.prepare(cfg)
+        species = md_engine.species_of(cfg)
+    else:
+        from piston_cli import ode as ode_engine
+
+        observables = ODE_OBSERVABLES
+        prepared, species = None, None
+
+    from piston_cli.io.h5md import H5MDWriter
+
+    if not resume:
+        for path in (out, ckpt):
+            if path.exists():
+                path.unlink()
+
+    control = RunControl(checkpoint_every=checkpoint_every)
+    bar = None
+    if show:
+        from piston_cli.progress import ProgressBar
+
+        bar = ProgressBar(cfg.t_end, label=f"{cfg.model} ", stream=stream)
+        control.progress = bar
+
+    t_start = time.monotonic()
+    try:
+        writer = H5MDWriter(
+            out,
+            observables=observables,
+            config_toml=config_toml,
+            seed=cfg.seed,
+            version=__version__,
+            box=(cfg.Lx, cfg.Ly),
+            species=species,
+            snapshot_velocities=cfg.record.snapshot_velocities,
+            flush_seconds=flush_seconds,
+            resume=resume,
+        )
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot write ({exc.strerror or exc})") from None
+
+    with writer:
+        writer.set_attrs(model=cfg.model)
+        writer.set_status("running", "")
+        with _signals_to(control):
+            try:
+                if cfg.model == "md":
+                    result = md_engine.run_md(cfg, times, writer, control, ckpt, resume=resume, prepared=prepared)
+                else:
+                    result = ode_engine.run_ode(cfg, times, writer, control)
+            finally:
+                if bar is not None:
+                    bar.close()
+        reason = result.stop_reason
+        status = "interrupted" if reason == "interrupted" else "completed"
+        writer.set_attrs(wall_seconds=time.monotonic() - t_start)
+        writer.close(status, reason)
+    if status == "completed" and ckpt.exists():
+        ckpt.unlink()  # a finished run needs no checkpoint
+
+    summary = RunSummary(
+        out=out,
+        model=cfg.model,
+        status=status,
+        stop_reason=reason,
+        t_final=float(result.t_final),
+        wall_seconds=time.monotonic() - t_start,
+        X=float(getattr(result, "X", getattr(result, "x", math.nan))),
+        T1=float(result.T1),
+        T2=float(result.T2),
+        events=getattr(result, "events", None),
+        collisions=getattr(result, "collisions", None),
+        collapse_time=getattr(result, "collapse_time", None),
+        collapse_side=getattr(result, "collapse_side", None),
+        resumed=resume,
+    )
+    if status == "interrupted":
+        exc = RunInterrupted(
+            f"interrupted by {control.stop_signal} at t = {summary.t_final:.6g}; output {out} is flushed; "
+            f"continue with: granpiston run CONFIG -o {out} --resume",
+        )
+        exc.exit_code = 143 if control.stop_signal == "SIGTERM" else 130
+        raise exc
+    return summary
+
+
+class _AlreadyDone(GranpistonError):
+    exit_code = 0
+
+    def __init__(self, out: Path):
+        super().__init__(f"{out}: run already completed; nothing to resume")

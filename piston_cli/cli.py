@@ -30,6 +30,10 @@ class _Cli(click.Group):
             prefix = "granpiston: " if code == 0 else "granpiston: error: "
             click.echo(prefix + str(exc), err=True)
             ctx.exit(code)
+        except click.UsageError as exc:  # bad option or argument: one line too, not click's block
+            where = f" (see 'granpiston {exc.ctx.info_name} --help')" if exc.ctx and exc.ctx.parent else ""
+            click.echo(f"granpiston: error: {exc.format_message()}{where}", err=True)
+            ctx.exit(2)
         except KeyboardInterrupt:
             click.echo("granpiston: interrupted", err=True)
             ctx.exit(130)
@@ -56,7 +60,7 @@ def _load(config: str, overrides, model: str | None = None):
 
 @main.command()
 @click.argument("config", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", type=click.Path(dir_okay=False), help="Output H5MD file [default: CONFIG name with .h5, in the working directory].")
+@click.option("-o", "--output", type=click.Path(), help="Output H5MD file [default: CONFIG name with .h5, in the working directory].")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help=SET_HELP)
 @click.option("--model", type=click.Choice(["md", "ode"]), help="Shortcut for --set model=...")
 @click.option("--overwrite", is_flag=True, help="Replace an existing output file.")

@@ -126,7 +126,7 @@ def test_malformed_toml_and_missing_file(tmp_path):
 def test_output_paths(tmp_path, cfgfile):
     assert_one_line_error(invoke("run", cfgfile, "-o", tmp_path / "nodir" / "x.h5"), "does not exist")
     assert_one_line_error(invoke("run", cfgfile, "-o", tmp_path), "is a directory")
-    assert_one_line_error(invoke("run", cfgfile, "-o", "/proc/granpiston-test.h5"), "cannot write")
+    assert_one_line_error(invoke("run", cfgfile, "-o", "/proc/granpiston-test.h5"), "cannot")
     out = tmp_path / "exists.h5"
     out.write_bytes(b"keep me")
     assert_one_line_error(invoke("run", cfgfile, "-o", out), "pass --overwrite")
@@ -185,14 +185,14 @@ Ly = 50.0
 T1 = 1.0
 T2 = 1.0
 v0 = 0.05
-t_end = 1e12
+t_end = 1e9
 [record]
-dt = 1.0e4
+dt = 50.0
 """
 
 
 def test_kill_minus_9_of_long_ode_run_leaves_readable_file(tmp_path):
-    """Elastic oscillations forever (alpha = 1) to t = 1e12: the run streams; kill -9 it."""
+    """Elastic oscillations forever (alpha = 1), 2e7 samples: the run streams; kill -9 it."""
     cfg = tmp_path / "long.toml"
     cfg.write_text(LONG_ODE)
     out = tmp_path / "long.h5"

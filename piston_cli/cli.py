@@ -63,20 +63,31 @@ def _load(config: str, overrides, model: str | None = None):
 @click.option("-o", "--output", type=click.Path(), help="Output H5MD file [default: CONFIG name with .h5, in the working directory].")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help=SET_HELP)
 @click.option("--model", type=click.Choice(["md", "ode"]), help="Shortcut for --set model=...")
+@click.option("--from", "from_run", type=click.Path(dir_okay=False), metavar="RUN.h5", help="Start the ODE from the state (x, v, T1, T2) of a recorded run ...")
+@click.option("--at", "at", type=float, metavar="T", help="... at this time (the sample at or before T); implies --model ode.")
 @click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
 @click.option("--resume", is_flag=True, help="Continue an interrupted run from its checkpoint (same config).")
 @click.option("--checkpoint-every", type=click.FloatRange(min=0.1), default=60.0, show_default=True, metavar="SECONDS", help="Wall time between MD checkpoints.")
 @click.option("--flush-every", type=click.FloatRange(min=0.0), default=30.0, show_default=True, metavar="SECONDS", help="Wall time between flushes of the output file.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
-def run(config, output, overrides, model, overwrite, resume, checkpoint_every, flush_every, quiet):
+def run(config, output, overrides, model, from_run, at, overwrite, resume, checkpoint_every, flush_every, quiet):
     """Run CONFIG (MD or ODE) and stream the results to an H5MD file."""
     from piston_cli import runner
 
+    if (from_run is None) != (at is None):
+        raise click.UsageError("--from and --at go together")
+    if from_run is not None and model == "md":
+        raise click.UsageError("--from starts the ODE model; it cannot be used with --model md")
     cfg = _load(config, overrides, model)
+    extra = None
+    if from_run is not None:
+        from piston_cli.handoff import ode_from_run
+
+        cfg, extra = ode_from_run(cfg, from_run, at)
     out = Path(output) if output else runner.default_output(config)
     summary = runner.run(
         cfg, out, overwrite=overwrite, resume=resume, quiet=quiet,
-        checkpoint_every=checkpoint_every, flush_seconds=flush_every,
+        checkpoint_every=checkpoint_every, flush_seconds=flush_every, extra_attrs=extra,
     )
     if not quiet:
         click.echo(summary.text())
@@ -107,6 +118,35 @@ def theory(config, overrides, as_json):
         click.echo(json.dumps(d, indent=2, allow_nan=False, default=str))
     else:
         click.echo(th.format_summary(d))
+
+
+@main.command()
+@click.argument("runs", nargs=-1, type=click.Path(dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="Write an overlay figure (PDF/PNG by extension).")
+@click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
+@click.option("--eta-collapse", type=click.FloatRange(0.0, 0.9069, min_open=True), default=0.5, show_default=True,
+              help="A chamber counts as collapsed when its area fraction reaches this.")
+def compare(runs, output, as_json, eta_collapse):
+    """Deviations of RUNS[1:] from RUNS[0]: position, temperatures, collapse, Gamma."""
+    from piston_cli.analysis.compare import compare_runs, format_table
+    from piston_cli.errors import GranpistonError
+    from piston_cli.io.h5md import read_run
+
+    if len(runs) < 1:
+        raise click.UsageError("give at least one run (two or more to compare)")
+    data = [read_run(p) for p in runs]
+    try:
+        result = compare_runs(data, list(runs), eta_collapse=eta_collapse)
+    except ValueError as exc:
+        raise GranpistonError(f"compare: {exc}") from None
+    if output:
+        from piston_cli.figures.overlay import overlay
+
+        overlay(data, list(runs), output)
+    if as_json:
+        click.echo(json.dumps(result, indent=2, allow_nan=False, default=str))
+    else:
+        click.echo(format_table(result))
 
 
 if __name__ == "__main__":  # pragma: no cover

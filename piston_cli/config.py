@@ -84,6 +84,7 @@ class RunConfig:
     T2: float
     t_end: float
     model: str = "md"
+    t_start: float = 0.0  # ODE only: initial time (an ODE started from an MD state at t_start)
     sigma: float = 1.0
     m: float = 1.0
     x0: float = math.nan  # resolved to Lx / 2 when omitted
@@ -126,6 +127,7 @@ _TOP = {
     "v0": ("float", False, 0.0),
     "P2": ("float", False, None),
     "t_end": ("float", True, None),
+    "t_start": ("float", False, 0.0),
     "seed": ("int", False, 0),
 }
 _TABLES = {
@@ -272,6 +274,10 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
         raise ConfigError(f"x0 = {_fmt(x0)}: piston outside the box, allowed range (0, Lx) = (0, {Lx:g})")
     if not math.isfinite(top["v0"]):
         raise ConfigError(f"v0 = {_fmt(top['v0'])}: must be finite")
+    if not 0.0 <= top["t_start"] < top["t_end"]:
+        raise ConfigError(f"t_start = {top['t_start']:g}: allowed range [0, t_end) = [0, {top['t_end']:g})")
+    if top["t_start"] > 0.0 and top["model"] != "ode":
+        raise ConfigError(f"t_start = {top['t_start']:g}: only the ODE model can start later than t = 0 (MD starts from a fresh gas)")
     if top["seed"] < 0:
         raise ConfigError(f"seed = {top['seed']}: must be a non-negative integer")
     if top["P2"] is not None:

@@ -633,8 +633,9 @@ def run_ode(cfg: RunConfig, times: np.ndarray, sink, control=None, params: OdePa
     wall0 = time.monotonic()
     p = params if params is not None else params_from_config(cfg)
     times = np.asarray(times, dtype=np.float64)
-    if times.ndim != 1 or times.size == 0 or times[0] != 0.0 or np.any(np.diff(times) <= 0):
-        raise ValueError("times must be a sorted grid of unique sample times starting at 0")
+    if times.ndim != 1 or times.size == 0 or times[0] != cfg.t_start or np.any(np.diff(times) <= 0):
+        raise ValueError("times must be a sorted grid of unique sample times starting at cfg.t_start")
+    t_first = float(times[0])  # the model is autonomous: a later start only shifts the clock
     method = cfg.ode.method
     base_rtol = max(cfg.ode.rtol, _RTOL_MIN)
     x0 = float(cfg.x0)
@@ -659,9 +660,9 @@ def run_ode(cfg: RunConfig, times: np.ndarray, sink, control=None, params: OdePa
     log = _FirstTimes()
     eta0 = _max_eta(p, np.array([x0]))
     if eta0 > ETA_RANGE:
-        log.note("closure_out_of_range_time", 0.0)
+        log.note("closure_out_of_range_time", t_first)
     if p.closure == "enskog" and eta0 > ETA_SWITCH:
-        log.note("closure_regularized_time", 0.0)
+        log.note("closure_regularized_time", t_first)
     max_eta = eta0
 
     def emit(ts, Y):
@@ -677,7 +678,7 @@ def run_ode(cfg: RunConfig, times: np.ndarray, sink, control=None, params: OdePa
     # the t = 0 sample
     emit(times[:1], y.reshape(5, 1))
     n_written = 1
-    t = 0.0
+    t = t_first
     nfev = 0
     n_bounces = 0
     stop_reason, stop_side = "t_end", None

@@ -171,6 +171,7 @@ def run(
     checkpoint_every: float = 60.0,
     flush_seconds: float = 30.0,
     progress_stream=None,
+    extra_attrs: dict | None = None,
 ) -> RunSummary:
     """Run one configuration into ``out`` (H5MD). Raises GranpistonError subclasses on bad input."""
     out = Path(out)
@@ -192,7 +193,7 @@ def run(
         elif not ckpt.exists():
             raise OutputError(f"{ckpt}: no checkpoint to resume from; rerun with --overwrite")
 
-    times = sample_times(cfg.record, cfg.t_end)
+    times = sample_times(cfg.record, cfg.t_end, cfg.t_start)
     stream = progress_stream if progress_stream is not None else sys.stderr
     show = (not quiet) and hasattr(stream, "isatty") and stream.isatty()
 
@@ -242,7 +243,7 @@ def run(
         raise OutputError(f"{out}: cannot write ({exc.strerror or exc})") from None
 
     with writer:
-        writer.set_attrs(model=cfg.model)
+        writer.set_attrs(model=cfg.model, **(extra_attrs or {}))
         writer.set_status("running", "")
         with _signals_to(control):
             try:

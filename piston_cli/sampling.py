@@ -12,8 +12,11 @@ import numpy as np
 from piston_cli.config import RecordConfig
 
 
-def sample_times(record: RecordConfig, t_end: float) -> np.ndarray:
-    """Sorted, unique float64 sample times in [0, t_end], starting at 0 and ending at t_end."""
+def sample_times(record: RecordConfig, t_end: float, t_start: float = 0.0) -> np.ndarray:
+    """Sorted, unique float64 sample times in [t_start, t_end], from t_start to t_end.
+
+    A run that starts later (an ODE started from an MD state at t_start) keeps the grid of a run
+    from 0, so that both can be compared sample by sample, with t_start as its first sample."""
     parts = [np.array([0.0, t_end])]
     if record.dt is not None:
         n = int(np.floor(t_end / record.dt + 1e-9))
@@ -23,7 +26,8 @@ def sample_times(record: RecordConfig, t_end: float) -> np.ndarray:
         n = int(np.floor(decades * record.per_decade + 1e-9))
         parts.append(record.t_min * 10.0 ** (np.arange(0, n + 1) / record.per_decade))
     t = np.concatenate(parts)
-    t = t[(t >= 0.0) & (t <= t_end)]
+    t = t[(t > t_start) & (t <= t_end)]
+    t = np.concatenate([[t_start], t])
     t = np.unique(t)
     # Merge samples closer than round-off (a log point landing on a linear one).
     keep = np.concatenate([[True], np.diff(t) > 1e-12 * np.maximum(t[1:], 1.0)])

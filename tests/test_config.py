@@ -3,6 +3,7 @@
 import math
 import tomllib
 
+import numpy as np
 import pytest
 
 from piston_cli import config as C
@@ -139,3 +140,15 @@ def test_sample_grid_union_sorted_and_bounded():
     assert len(logs) == 24  # 10**(0/10) ... 10**(23/10) = 199.5
     np_t = sample_times(C.RecordConfig(per_decade=5, t_min=1.0), 1e7)
     assert len(np_t) == 1 + 7 * 5 + 1
+
+
+def test_t_start_is_ode_only_and_bounded():
+    assert make(model="ode", t_start=10.0).t_start == 10.0
+    with pytest.raises(ConfigError, match="only the ODE model"):
+        make(t_start=10.0)
+    with pytest.raises(ConfigError, match=r"t_start = 1e\+07: allowed range"):
+        make(model="ode", t_start=1e7)
+    t = sample_times(C.RecordConfig(per_decade=10, t_min=1.0), 1000.0, t_start=5.0)
+    assert t[0] == 5.0 and t[-1] == 1000.0 and (np.diff(t) > 0).all()
+    full = sample_times(C.RecordConfig(per_decade=10, t_min=1.0), 1000.0)
+    assert set(t[1:]) == set(full[full > 5.0])  # the same grid, cut at t_start

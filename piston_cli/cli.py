@@ -149,5 +149,48 @@ def compare(runs, output, as_json, eta_collapse):
         click.echo(format_table(result))
 
 
+@main.command()
+@click.argument("run_file", required=False, type=click.Path(dir_okay=False), metavar="[RUN.h5]")
+@click.option("--figure", "figure", type=click.Choice(["1", "2", "3", "4", "5", "all"]), help="Regenerate a figure of the paper.")
+@click.option("--data", "data_dir", type=click.Path(file_okay=False), default="data", show_default=True,
+              help="Directory of the runs the figures need (reused when their configuration hash matches).")
+@click.option("-o", "--output", type=click.Path(), help="Output file (RUN.h5 quick look) or directory (--figure) [default: RUN.png / figures/].")
+@click.option("--seeds", type=click.IntRange(min=1), default=1, show_default=True, help="Realizations per MD scene.")
+def plot(run_file, figure, data_dir, output, seeds):
+    """Quick-look figure of RUN.h5, or regenerate the paper's figures (--figure N|all)."""
+    if (run_file is None) == (figure is None):
+        raise click.UsageError("give either RUN.h5 (quick look) or --figure N|all")
+    if run_file is not None:
+        from piston_cli.figures.quicklook import plot_run
+        from piston_cli.io.h5md import read_run
+
+        read_run(run_file)  # a clear one-line error for a missing or foreign file
+        out = Path(output) if output else Path(run_file).with_suffix(".png")
+        written = plot_run(run_file, out)
+        for p in written if isinstance(written, (list, tuple)) else [written]:
+            click.echo(str(p))
+        return
+    from piston_cli.plotting import make_figures
+
+    out_dir = Path(output) if output else Path("figures")
+    Path(data_dir).mkdir(parents=True, exist_ok=True)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    log = lambda msg: click.echo(msg, err=True)
+    for p in make_figures(figure, Path(data_dir), out_dir, seeds=seeds, log=log):
+        click.echo(str(p))
+
+
+def _register_optional():
+    """Ensemble commands live in their own module (sweep.py/stats.py hold the logic)."""
+    try:
+        from piston_cli.cli_ensembles import stats, sweep
+    except ImportError:  # pragma: no cover - module not present in a partial checkout
+        return
+    main.add_command(sweep)
+    main.add_command(stats)
+
+
+_register_optional()
+
 if __name__ == "__main__":  # pragma: no cover
     main()

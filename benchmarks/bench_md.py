@@ -1,0 +1,178 @@
+"""MD engine speed benchmarks (docs/performance.md): collisions per second of wall time.
+
+Run: .venv/bin/python benchmarks/bench_md.py [name ...] [--repeat R]
+Names: dense, dilute, cooling, fig1, fig1collapse, large (default: all but large).
+Every number is the best of R repeats (the machine may be shared); the numba cache is warmed
+first, and each timing covers run_md only (initial placement excluded).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import resource
+import sys
+import time
+
+import numpy as np
+
+from piston_cli.config import from_dict
+from piston_cli.md.engine import prepare
+from piston_cli.md.sink import MemoryWriter, run_in_memory
+from piston_cli.md import engine
+from piston_cli.runtime import RunControl
+from piston_cli.sampling import sample_times
+
+
+def box_for(N, eta, aspect=2.0):
+    """Lx, Ly of a box of aspect Lx/Ly holding N disks at area fraction eta."""
+    area = N * math.pi / 4 / eta
+    Ly = math.sqrt(area / aspect)
+    return aspect * Ly, Ly
+
+
+def scene(N, eta, alpha, t_end, **kw):
+    Lx, Ly = box_for(N, eta)
+    d = dict(N1=N // 2, N2=N - N // 2, alpha=alpha, M="inf", Lx=Lx, Ly=Ly, T1=1.0, T2=1.0,
+             t_end=t_end, record={"per_decade": 10, "t_min": 1e-3})
+    d.update(kw)
+    return from_dict(d)
+
+
+class Rate:
+    """Progress callback recording (wall time, collisions) to time segments of a run."""
+
+    def __init__(self):
+        self.points = []
+
+    def __call__(self, t, info):
+        self.points.append((time.perf_counter(), t, info["collisions"]))
+
+
+def timed(cfg, control=None):
+    st = prepare(cfg)
+    w = MemoryWriter(keep=True)
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        c0 = time.process_time()
+        res = engine.run_md(cfg, sample_times(cfg.record, cfg.t_end), w,
+                            control or RunControl(), Path(d) / "c.npz", prepared=st)
+        el = time.perf_counter() - t0
+        cpu = time.process_time() - c0
+    LAST_CPU[0] = cpu
+    return res, w, el
+
+
+#: CPU seconds of the last timed() call (the machine may be shared: wall time can be inflated)
+LAST_CPU = [0.0]
+
+
+def bench_rate(name, cfg, repeat):
+    best = None
+    best_cpu = None
+    for _ in range(repeat):
+        res, w, el = timed(cfg)
+        rate = res.collisions / el
+        best = rate if best is None else max(best, rate)
+        rc = res.collisions / LAST_CPU[0]
+        best_cpu = rc if best_cpu is None else max(best_cpu, rc)
+    print(f"{name:8s} N={cfg.N1 + cfg.N2} coll={res.collisions} events={res.events} "
+          f"wall={el:.2f}s  {best / 1e6:.2f} M coll/s wall, {best_cpu / 1e6:.2f} M coll/s CPU "
+          f"({res.events / el / 1e6:.2f} M events/s wall)")
+    return best, res
+
+
+def bench_cooling(repeat, N=10_000, eta=0.5, alpha=0.9, decades=4):
+    """Free cooling (fixed wall, both chambers) from T = 1 down by ``decades`` decades: the rate
+    overall and in the first and the last decade of T (CPU time per block of events)."""
+    cfg = scene(N, eta, alpha, 1e9)
+    best = None
+    for _ in range(repeat):
+        eng = engine._Engine(cfg)
+        eng.load_state(prepare(cfg))
+        eng.rebuild()
+        times = np.array([0.0, cfg.t_end])
+        snaps = np.zeros(0)
+        marks = [(time.process_time(), 0, 1.0)]  # (cpu, collisions, T)
+        while True:
+            st = eng.run_block(times, snaps, 200_000)
+            eng.I[engine.K.I_NBUF] = 0
+            if st == engine.K.ST_SYNC:
+                eng.advance_all()
+                eng.rebuild()
+            T = 0.5 * (eng.temperatures()[0] + eng.temperatures()[1])
+            marks.append((time.process_time(), int(eng.I[engine.K.I_COLL]), T))
+            if T < 10.0**-decades:
+                break
+        cpu = np.array([m[0] for m in marks])
+        coll = np.array([m[1] for m in marks])
+        T = np.array([m[2] for m in marks])
+
+        def rate(lo, hi):  # blocks whose T lies in [lo, hi]
+            k = np.nonzero((T <= hi) & (T >= lo))[0]
+            k0, k1 = max(k[0] - 1, 0), k[-1]
+            return (coll[k1] - coll[k0]) / (cpu[k1] - cpu[k0])
+
+        first = rate(0.1, 1.0)
+        last = rate(T[-1], 10.0 ** -(decades - 1))
+        tot = coll[-1] / (cpu[-1] - cpu[0])
+        if best is None or tot > best[0]:
+            best = (tot, first, last, T[-1], coll[-1], eng.t_now)
+    tot, first, last, Tend, ncoll, t = best
+    print(f"cooling  N={N} eta={eta} alpha={alpha} T: 1 -> {Tend:.2g} (t = {t:.3g}, {ncoll} collisions)"
+          f"  overall {tot / 1e6:.2f} M coll/s CPU, first decade {first / 1e6:.2f}, last decade"
+          f" {last / 1e6:.2f} (slowdown {100 * (1 - last / first):.1f}%)")
+    return best
+
+
+def bench_fig1(repeat, x0=50.0):
+    cfg = from_dict(dict(N1=100, N2=100, alpha=0.99, M=2000.0, Lx=100.0, Ly=50.0, T1=1.0, T2=1.0,
+                         t_end=1e7, seed=1, x0=x0, record={"per_decade": 50}))
+    out = []
+    cpu = []
+    for _ in range(repeat):
+        res, w, el = timed(cfg)
+        out.append(el)
+        cpu.append(LAST_CPU[0])
+    print(f"fig1     x0={x0:g} t_end=1e7 seed=1: wall {min(out):.2f}s CPU {min(cpu):.2f}s (best of {repeat}), X_f={res.X:.2f}, "
+          f"events={res.events}, collisions={res.collisions}, tc={res.tc_collisions}, stop={res.stop_reason}")
+    return min(out)
+
+
+def bench_large(repeat, N=1_000_000, eta=0.5):
+    cfg = scene(N, eta, 1.0, 0.5)
+    rate, res = bench_rate("large", cfg, repeat)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"large    peak RSS {rss:.0f} MB")
+    return rate, rss
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("names", nargs="*", default=["dense", "dilute", "cooling", "fig1", "fig1collapse"])
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args(argv)
+    # warm the numba cache
+    run_in_memory(scene(200, 0.3, 0.9, 1.0))
+    for name in a.names:
+        if name == "dense":
+            bench_rate("dense", scene(10_000, 0.5, 1.0, 30.0), a.repeat)
+        elif name == "dilute":
+            bench_rate("dilute", scene(10_000, 0.03, 1.0, 600.0), a.repeat)
+        elif name == "cooling":
+            bench_cooling(a.repeat)
+        elif name == "fig1":
+            bench_fig1(a.repeat)
+        elif name == "fig1collapse":
+            bench_fig1(a.repeat, x0=40.0)
+        elif name == "large":
+            bench_large(1)
+        else:
+            sys.exit(f"unknown benchmark {name}")
+
+
+if __name__ == "__main__":
+    main()

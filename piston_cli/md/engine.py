@@ -1,0 +1,437 @@
+"""Orchestration of an MD run: blocks of events, samples, snapshots, stops and checkpoints.
+
+:func:`run_md` is the entry point of the runner. It calls the jitted block loop
+(:func:`piston_cli.md.kernel.run_block`) repeatedly; every call ends at a block boundary (sample
+buffer full, snapshot due, sync point, event budget of ~0.15 s of wall time, stop condition) and
+the engine hands the samples to the writer, polls ``control.stop_requested`` and reports
+progress.
+
+Determinism: every ``cfg.md.sync_events`` events the engine synchronises (all disks and the piston
+advanced to the current time, the time base moved there, cells and events rebuilt from scratch).
+The trajectory depends only on the configuration, never on wall-clock time or on where blocks
+end. Checkpoints are written only at sync points (at least every ``control.checkpoint_every``
+wall seconds, when a sync point comes by) and hold the state right after the sync; an interrupt
+writes the state of the latest sync point (kept in memory) and resume replays from there, so a
+resumed run is bit for bit the uninterrupted one.
+
+Stops (``MdResult.stop_reason``): "t_end"; "wall_distance", "temperature_ratio" (cfg.stop, checked
+at every sample and, respectively, every piston event and every 1024 events); "max_events";
+"stall" (``cfg.md.stall_events`` events during which the simulated time advanced by less than
+``STALL_REL * max(1, t)``: inelastic collapse or a jam); "interrupted". A stop other than t_end
+and interrupted appends one last sample at the stop time.
+
+Observables (physics.md 2): see :data:`MD_OBSERVABLES`. ``left/force`` is the impulse the left gas
+gave the piston (pushing it to +x) per unit time over each sampling interval, ``right/force`` the
+same for the right gas (pushing to -x) plus the reservoir force F2 = P2 Ly when P2 is set; the
+first sample has force 0 (plus F2). ``energy/piston`` is M V^2/2 only; with a reservoir the work
+F2 (X(0) - X) is not included, so kinetic + piston + dissipated + F2 X is the conserved sum.
+``events`` counts every event of the queue (collisions, wall and piston contacts, cell crossings,
+zone changes and re-predictions of stale events).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from piston_cli import config as _config
+from piston_cli.config import RunConfig
+from piston_cli.errors import ConfigError
+from piston_cli.md import kernel as K
+from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint
+from piston_cli.md.state import MdState, initial_state, species  # noqa: F401 (re-exported)
+
+MD_OBSERVABLES = {
+    "piston/position": np.float64,
+    "piston/velocity": np.float64,
+    "left/temperature": np.float64,
+    "right/temperature": np.float64,
+    "left/force": np.float64,
+    "right/force": np.float64,
+    "energy/kinetic": np.float64,
+    "energy/piston": np.float64,
+    "energy/dissipated": np.float64,
+    "collisions": np.int64,
+    "events": np.int64,
+    "tc_collisions": np.int64,
+}
+_FLOAT_COLS = {
+    "piston/position": K.O_X,
+    "piston/velocity": K.O_V,
+    "left/temperature": K.O_T1,
+    "right/temperature": K.O_T2,
+    "left/force": K.O_F1,
+    "right/force": K.O_F2,
+    "energy/kinetic": K.O_KE,
+    "energy/piston": K.O_EP,
+    "energy/dissipated": K.O_ED,
+}
+_INT_COLS = {"events": K.OI_EVENTS, "collisions": K.OI_COLL, "tc_collisions": K.OI_TC}
+
+#: stall: simulated time advanced by less than this times max(1, t) over md.stall_events events
+STALL_REL = 1e-9
+#: mean number of disks per cell aimed at (cells are never smaller than sigma)
+CELL_OCCUPANCY = 0.7
+#: each chamber may have at least this many cells (more cells cost 8 bytes each, nothing else)
+CELL_CAP_MIN = 1 << 18
+#: wall-clock length of one kernel call aimed at (stop requests and progress stay timely)
+BLOCK_SECONDS = 0.15
+#: samples buffered in one kernel call
+BUFFER_SAMPLES = 4096
+#: progress reports at most this often (wall seconds)
+REPORT_SECONDS = 0.25
+_STATUS_REASON = {
+    K.ST_END: "t_end",
+    K.ST_WALL_DISTANCE: "wall_distance",
+    K.ST_TEMPERATURE_RATIO: "temperature_ratio",
+    K.ST_MAX_EVENTS: "max_events",
+    K.ST_STALL: "stall",
+}
+
+
+@dataclass(frozen=True)
+class MdResult:
+    """What an MD run ended with."""
+
+    stop_reason: str
+    t_final: float
+    events: int
+    collisions: int
+    tc_collisions: int
+    piston_collisions: int
+    wall_collisions: int
+    wall_seconds: float
+    X: float
+    V: float
+    T1: float
+    T2: float
+    n_samples: int
+    n_frames: int
+    stall: bool = False
+
+
+def _grid(cfg: RunConfig, side: int, X: float, cap: int) -> tuple[int, int, float, float]:
+    """Cell grid of one chamber for the piston at X: about CELL_OCCUPANCY disks per cell at the
+    chamber's current mean density, cells never smaller than sigma, at most ``cap`` cells."""
+    sigma = cfg.sigma
+    N = cfg.N1 if side == 0 else cfg.N2
+    length = max(X if side == 0 else cfg.Lx - X, sigma)
+    if N == 0:
+        return 1, 1, cfg.Lx, cfg.Ly
+    n = N / (length * cfg.Ly)
+    w = max(sigma * (1.0 + 1e-9), math.sqrt(CELL_OCCUPANCY / n))
+    while True:
+        nx = max(1, int(cfg.Lx / w))
+        ny = max(1, int(cfg.Ly / w))
+        if nx * ny <= cap:
+            return nx, ny, cfg.Lx / nx, cfg.Ly / ny
+        w *= 1.05 * math.sqrt(nx * ny / cap)
+
+
+class _Engine:
+    """The arrays of one run and the operations on them (thin wrappers around the kernels)."""
+
+    def __init__(self, cfg: RunConfig):
+        self.cfg = cfg
+        N = cfg.N1 + cfg.N2
+        self.N = N
+        self.cell_cap = max(4 * N + 64, CELL_CAP_MIN)
+        self.D = np.zeros((N, K.ND))
+        self.G = np.zeros((N, K.NG), np.int64)
+        self.perm = np.arange(N, dtype=np.int64)  # engine index -> writer's disk index
+        self.et = np.full(N + 1, np.inf)
+        self.EI = np.zeros((N + 1, K.NE), np.int64)
+        self.head = np.full((2, self.cell_cap), -1, np.int64)
+        self.hk = np.zeros(N + 1)
+        self.hid = np.zeros(N + 1, np.int64)
+        self.hpos = np.zeros(N + 1, np.int64)
+        P = np.zeros(K.NP)
+        P[K.P_SIGMA] = cfg.sigma
+        P[K.P_M] = cfg.m
+        P[K.P_MP] = cfg.M
+        P[K.P_ALPHA] = cfg.alpha
+        P[K.P_TC] = cfg.md.tc
+        P[K.P_LX] = cfg.Lx
+        P[K.P_LY] = cfg.Ly
+        F2 = cfg.F2 or 0.0
+        P[K.P_ACC] = 0.0 if cfg.fixed_piston else -F2 / cfg.M
+        P[K.P_F2] = F2
+        P[K.P_STALL_REL] = STALL_REL
+        P[K.P_WALL_DIST] = cfg.stop.wall_distance if cfg.stop.wall_distance is not None else -1.0
+        P[K.P_TRATIO] = cfg.stop.temperature_ratio if cfg.stop.temperature_ratio is not None else -1.0
+        Q = np.zeros(K.NQ, np.int64)
+        Q[K.Q_N] = N
+        Q[K.Q_N1] = cfg.N1
+        Q[K.Q_N2] = cfg.N2
+        Q[K.Q_FIXED] = 1 if cfg.fixed_piston else 0
+        Q[K.Q_STALL_EVENTS] = cfg.md.stall_events
+        Q[K.Q_SYNC_EVENTS] = cfg.md.sync_events
+        Q[K.Q_MAX_EVENTS] = cfg.stop.max_events if cfg.stop.max_events is not None else -1
+        self.P, self.Q = P, Q
+        self.S = np.zeros(K.NS)
+        self.I = np.zeros(K.NI, np.int64)
+        self.outt = np.zeros(BUFFER_SAMPLES)
+        self.out = np.zeros((BUFFER_SAMPLES, K.NO))
+        self.outi = np.zeros((BUFFER_SAMPLES, K.NOI), np.int64)
+        self.extra_samples = 0  # the sample at a stop time that is not on the grid
+
+    # ---- state in and out
+    def load_state(self, st: MdState) -> None:
+        D = self.D
+        D[:, K.RX] = st.x
+        D[:, K.RY] = st.y
+        D[:, K.VX] = st.vx
+        D[:, K.VY] = st.vy
+        D[:, K.TL] = 0.0
+        D[:, K.TLAST] = st.t_last - st.t
+        self.G[:, K.SIDE] = st.side
+        S = self.S
+        S[K.S_TBASE] = st.t
+        S[K.S_T] = 0.0
+        S[K.S_X] = st.X
+        S[K.S_V] = st.V
+        S[K.S_TP] = 0.0
+        S[K.S_STALL_T0] = st.t
+
+    def sync_arrays(self) -> dict[str, np.ndarray]:
+        """The state right after a sync (all at the time base): what a checkpoint holds."""
+        return {"D": self.D.copy(), "side": self.G[:, K.SIDE].copy(), "perm": self.perm.copy(),
+                "S": self.S.copy(), "I": self.I.copy()}
+
+    def restore(self, arrays: dict[str, np.ndarray]) -> None:
+        self.D[:] = arrays["D"]
+        self.G[:, K.SIDE] = arrays["side"]
+        self.perm[:] = arrays["perm"]
+        self.S[:] = arrays["S"]
+        self.I[:] = arrays["I"]
+
+    def set_grids(self) -> None:
+        """Choose each chamber's cell grid for the current piston position (at sync points only,
+        so the choice is a function of the synchronised state)."""
+        X = float(self.S[K.S_X])
+        for side in (0, 1):
+            nx, ny, wx, wy = _grid(self.cfg, side, X, self.cell_cap)
+            self.Q[K.Q_NX + side] = nx
+            self.Q[K.Q_NY + side] = ny
+            self.P[K.P_WX + side] = wx
+            self.P[K.P_WY + side] = wy
+        self.P[K.P_ZONE] = 0.5 * min(self.P[K.P_WX], self.P[K.P_WX + 1])
+
+    def rebuild(self) -> None:
+        self.set_grids()
+        K.sort_by_cell(self.D, self.G, self.perm, self.P, self.Q)
+        K.rebuild(self.D, self.G, self.et, self.EI, self.head, self.hk, self.hid, self.hpos,
+                  self.P, self.Q, self.S, self.I)
+        self.I[K.I_SYNC_N0] = self.I[K.I_EVENTS]
+
+    def advance_all(self) -> None:
+        K.advance_all(self.D, self.P, self.Q, self.S)
+
+    def run_block(self, times, snaps, budget: int) -> int:
+        return int(K.run_block(self.D, self.G, self.et, self.EI, self.head, self.hk, self.hid, self.hpos,
+                               self.P, self.Q, self.S, self.I, times, snaps, self.outt, self.out,
+                               self.outi, budget))
+
+    def positions(self, t_abs: float):
+        N = self.N
+        x, y, vx, vy = (np.empty(N) for _ in range(4))
+        K.positions_at(t_abs, self.D, self.S, self.Q, x, y, vx, vy)
+        pos = np.empty((N, 2))
+        vel = np.empty((N, 2))
+        pos[self.perm, 0] = x
+        pos[self.perm, 1] = y
+        vel[self.perm, 0] = vx
+        vel[self.perm, 1] = vy
+        return pos, vel
+
+    def piston(self, t_abs: float) -> tuple[float, float]:
+        tau = t_abs - self.S[K.S_TBASE] - self.S[K.S_TP]
+        a = self.P[K.P_ACC]
+        return (self.S[K.S_X] + self.S[K.S_V] * tau + 0.5 * a * tau * tau,
+                self.S[K.S_V] + a * tau)
+
+    @property
+    def t_now(self) -> float:
+        return float(self.S[K.S_TBASE] + self.S[K.S_T])
+
+    def temperatures(self) -> tuple[float, float]:
+        cfg = self.cfg
+        t1 = self.S[K.S_KE1] / cfg.N1 if cfg.N1 else 0.0
+        t2 = self.S[K.S_KE2] / cfg.N2 if cfg.N2 else 0.0
+        return float(t1), float(t2)
+
+    # ---- samples to the writer
+    def drain(self, writer) -> None:
+        n = int(self.I[K.I_NBUF])
+        if n == 0:
+            return
+        values = {name: self.out[:n, c].copy() for name, c in _FLOAT_COLS.items()}
+        values.update({name: self.outi[:n, c].copy() for name, c in _INT_COLS.items()})
+        writer.append(self.outt[:n].copy(), values)
+        self.I[K.I_NBUF] = 0
+
+
+def _header(cfg: RunConfig, finished: bool, stop_reason: str = "") -> dict:
+    return {"config": _config.to_toml(cfg), "finished": finished, "stop_reason": stop_reason}
+
+
+def prepare(cfg: RunConfig) -> MdState:
+    """The initial state (raises ConfigError if the disks cannot be placed): call it before any
+    output file is touched and pass the result to :func:`run_md` as ``prepared``."""
+    return initial_state(cfg)
+
+
+def species_of(cfg: RunConfig) -> np.ndarray:
+    """Species array [N] for the writer: 0 left gas, 1 right gas (disk order of the engine)."""
+    return species(cfg)
+
+
+def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
+           resume: bool = False, prepared: MdState | None = None) -> MdResult:
+    """Run (or resume) the MD of ``cfg``, writing samples at ``times`` and snapshots to ``writer``.
+
+    ``control`` is a :class:`piston_cli.runtime.RunControl`; ``checkpoint_path`` where the
+    checkpoints go. With ``resume`` the checkpoint is loaded, the writer truncated to the
+    checkpoint's samples and frames, and the run continues. ``prepared``: the initial state from
+    :func:`prepare` (built here if None).
+    """
+    wall0 = time.monotonic()
+    checkpoint_path = Path(checkpoint_path)
+    times = np.ascontiguousarray(np.asarray(times, dtype=np.float64))
+    snaps = np.ascontiguousarray(np.asarray(cfg.record.snapshots, dtype=np.float64))
+    eng = _Engine(cfg)
+    if resume:
+        arrays, header = read_checkpoint(checkpoint_path)
+        if header.get("config") != _config.to_toml(cfg):
+            raise ConfigError(f"{checkpoint_path}: checkpoint belongs to a different configuration")
+        if arrays["D"].shape != eng.D.shape:
+            raise ConfigError(f"{checkpoint_path}: checkpoint has {arrays['D'].shape[0]} disks, expected {eng.N}")
+        eng.restore(arrays)
+        writer.truncate(int(eng.I[K.I_ISAMPLE]), int(eng.I[K.I_ISNAP]))
+        if header.get("finished"):
+            return _result(eng, header.get("stop_reason", "t_end"), wall0)
+    else:
+        eng.load_state(prepared if prepared is not None else initial_state(cfg))
+    last_sync = eng.sync_arrays()
+    eng.rebuild()
+    last_ckpt = time.monotonic()
+    if not resume:
+        write_checkpoint(checkpoint_path, last_sync, _header(cfg, False))
+
+    budget = 20_000
+    last_report = 0.0
+    rate_events = eng.I[K.I_EVENTS]
+    rate_coll = eng.I[K.I_COLL]
+    rate_wall = time.monotonic()
+    coll_per_s = 0.0
+    while True:
+        c0 = time.monotonic()
+        status = eng.run_block(times, snaps, budget)
+        dt = time.monotonic() - c0
+        if status == K.ST_BUDGET:
+            budget = int(min(max(budget * BLOCK_SECONDS / max(dt, 1e-4), 1000), 50_000_000))
+        eng.drain(writer)
+        if status == K.ST_SNAPSHOT:
+            k = int(eng.I[K.I_ISNAP])
+            pos, vel = eng.positions(float(snaps[k]))
+            writer.append_snapshot(float(snaps[k]), pos, vel if cfg.record.snapshot_velocities else None)
+            eng.I[K.I_ISNAP] = k + 1
+        elif status == K.ST_SYNC:
+            eng.advance_all()
+            last_sync = eng.sync_arrays()
+            eng.rebuild()
+            if time.monotonic() - last_ckpt >= control.checkpoint_every:
+                writer.flush()
+                write_checkpoint(checkpoint_path, last_sync, _header(cfg, False))
+                last_ckpt = time.monotonic()
+        elif status not in (K.ST_BUDGET, K.ST_BUFFER):
+            return _finish(eng, status, writer, checkpoint_path, wall0)
+        now = time.monotonic()
+        if now - last_report >= REPORT_SECONDS:
+            if now > rate_wall:
+                coll_per_s = (eng.I[K.I_COLL] - rate_coll) / (now - rate_wall)
+            rate_events, rate_coll, rate_wall = eng.I[K.I_EVENTS], eng.I[K.I_COLL], now
+            control.report(eng.t_now, events=int(eng.I[K.I_EVENTS]), collisions=int(eng.I[K.I_COLL]),
+                           collisions_per_second=float(coll_per_s))
+            last_report = now
+        if control.stop_requested:
+            writer.flush()
+            write_checkpoint(checkpoint_path, last_sync, _header(cfg, False))
+            _attrs(eng, writer, "interrupted")
+            writer.flush()
+            return _result(eng, "interrupted", wall0)
+
+
+def _attrs(eng: _Engine, writer, reason: str) -> None:
+    I = eng.I
+    writer.set_attrs(
+        md_events=int(I[K.I_EVENTS]),
+        md_collisions=int(I[K.I_COLL]),
+        md_tc_collisions=int(I[K.I_TC]),
+        md_piston_collisions=int(I[K.I_PCOLL]),
+        md_wall_collisions=int(I[K.I_WCOLL]),
+        md_cell_crossings=int(I[K.I_NCROSS]),
+        md_stale_events=int(I[K.I_NSTALE]),
+        md_piston_rescans=int(I[K.I_NZONE]),
+        md_t=eng.t_now,
+        md_stop_reason=reason,
+        md_cells=np.array([[int(eng.Q[K.Q_NX + s]), int(eng.Q[K.Q_NY + s])] for s in (0, 1)], np.int64),
+    )
+
+
+def _finish(eng: _Engine, status: int, writer, checkpoint_path: Path, wall0: float) -> MdResult:
+    reason = _STATUS_REASON[status]
+    S, I = eng.S, eng.I
+    if status != K.ST_END:
+        # one last sample at the stop time (the state is exact there), unless a sample is there
+        t_stop = float(S[K.S_TSTOP])
+        if I[K.I_HAVE_PREV] != 0:
+            t_stop = max(t_stop, float(S[K.S_TPREV]))
+        S[K.S_TSTOP] = t_stop
+        if I[K.I_HAVE_PREV] == 0 or t_stop > S[K.S_TPREV]:
+            K.record_sample(t_stop, eng.outt, eng.out, eng.outi, eng.P, eng.Q, S, I)
+            eng.extra_samples = 1
+            eng.drain(writer)
+    else:
+        t_stop = float(S[K.S_TPREV])  # the last sample, at t_end
+    # the final state at the stop time (no event lies between the last event and t_stop)
+    S[K.S_T] = max(float(S[K.S_T]), t_stop - float(S[K.S_TBASE]))
+    if status == K.ST_STALL:
+        writer.set_attrs(stall=True, stall_time=float(eng.S[K.S_TSTOP]),
+                         stall_events=int(eng.cfg.md.stall_events),
+                         stall_note="event rate exploded (inelastic collapse or jam): "
+                                    f"{eng.cfg.md.stall_events} events advanced time by less than "
+                                    f"{STALL_REL:g} * max(1, t)")
+    _attrs(eng, writer, reason)
+    writer.flush()
+    eng.advance_all()
+    write_checkpoint(checkpoint_path, eng.sync_arrays(), _header(eng.cfg, True, reason))
+    return _result(eng, reason, wall0, stall=status == K.ST_STALL)
+
+
+def _result(eng: _Engine, reason: str, wall0: float, stall: bool = False) -> MdResult:
+    I = eng.I
+    t = eng.t_now
+    X, V = eng.piston(t)
+    T1, T2 = eng.temperatures()
+    return MdResult(
+        stop_reason=reason,
+        t_final=t,
+        events=int(I[K.I_EVENTS]),
+        collisions=int(I[K.I_COLL]),
+        tc_collisions=int(I[K.I_TC]),
+        piston_collisions=int(I[K.I_PCOLL]),
+        wall_collisions=int(I[K.I_WCOLL]),
+        wall_seconds=time.monotonic() - wall0,
+        X=float(X),
+        V=float(V),
+        T1=T1,
+        T2=T2,
+        n_samples=int(I[K.I_ISAMPLE]) + eng.extra_samples,
+        n_frames=int(I[K.I_ISNAP]),
+        stall=stall,
+    )

@@ -1,0 +1,889 @@
+"""The jitted event loop of the MD (exact event-driven hard disks + piston).
+
+Design (after Smallenburg's EDMD; measurements in docs/performance.md):
+
+* State is plain arrays. Per disk, one 64-byte row of floats ``D[i, :]`` (position, velocity,
+  local time, cell-list link, time of last collision, cached best collision time) and one of
+  ints ``G[i, :]`` (side, collision counter, cell, back link, cached partner and its counter).
+  Positions are stored at the disk's local time ``D[i, TL]`` and advanced lazily.
+* One event per particle (index N is the piston), in an indexed 4-ary heap keyed on the event
+  time ``et``: a particle's event is updated in place, there are no stale heap entries. An event
+  with a partner stores the partner's collision counter; if the counter changed by the time the
+  event is reached the event is stale and the particle is simply re-predicted.
+* Cell lists, one grid per chamber sized to that chamber's density (re-chosen at every sync
+  point, when the disks are also renumbered in cell order for memory locality), doubly linked,
+  x-major cells so a column of cells is a contiguous index range, with cell-crossing events.
+  Each disk caches its best disk-disk candidate, so a cell crossing scans only the newly
+  adjacent cells (unless that candidate went stale).
+* The moving piston owns one event: the earliest of its contacts with the disks in its "zone"
+  (the cell columns it can reach while it stays within ``P_ZONE`` of the zone centre), its
+  leaving the zone, and its reaching a wall. Disk events never involve the moving piston. When V
+  changes only the zone is re-scanned, not all N disks. A fixed piston (M = inf) is a wall in
+  the disks' own predictions and has no event.
+* Times are relative to a base time (``S_TBASE``, absolute) that is moved at sync points, so
+  precision follows the local time scale over 1e12 time units.
+* ``run_block`` runs events until a block boundary (sample buffer full, snapshot due, sync due,
+  event budget used, stop condition) and returns a status code; it never allocates. Every event
+  first does its own update, then one common tail re-predicts; each helper has a single call
+  site there, so inlining them keeps the compiled loop (and the compile time) small.
+* ``error_model="numpy"``: a float division by zero gives inf (the contact-time formulas rely on
+  IEEE semantics) instead of a Python exception check on every division.
+
+Units: lengths in sigma, masses in m, k_B = 1.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from piston_cli.md.rules import disk_disk, disk_disk_loss, disk_piston, gap_time, pair_time_below
+
+INF = math.inf
+
+# ---- per-disk float columns D[i, :] (one 64-byte line: what a neighbour scan reads is here,
+#      including the cell-list link LNK, an index stored as a float, exact below 2**53)
+RX, RY, VX, VY, TL, LNK, TLAST, CT = 0, 1, 2, 3, 4, 5, 6, 7
+ND = 8
+# ---- per-disk int columns G[i, :]
+SIDE, CNT, CELL, PRV, CP, CC = 0, 1, 2, 3, 4, 5
+NG = 8
+# ---- event columns EI[k, :] (k = 0..N, N is the piston); the time is et[k]
+ETYPE, EPART, ECNT = 0, 1, 2
+NE = 3
+# ---- event types
+EV_NONE = 0
+EV_DISK = 1  # disk-disk, partner EPART
+EV_WALLX = 2
+EV_WALLY = 3
+EV_FPISTON = 4  # disk hits the fixed piston
+EV_CELL = 5  # cell crossing, EPART = direction 0:+x 1:-x 2:+y 3:-y
+EV_PDISK = 6  # (piston event) moving piston hits disk EPART
+EV_PWALL = 7  # (piston event) piston hits a box wall
+EV_ZONE = 8  # (piston event) piston leaves its zone
+
+# ---- float parameters P (cell sizes per side s: P[P_WX + s], P[P_WY + s])
+P_SIGMA, P_M, P_MP, P_ALPHA, P_TC, P_LX, P_LY, P_ACC = 0, 1, 2, 3, 4, 5, 6, 7
+P_ZONE, P_STALL_REL, P_WALL_DIST, P_TRATIO, P_F2 = 8, 9, 10, 11, 12
+P_WX, P_WY = 13, 15  # 13, 14 and 15, 16
+NP = 18
+# ---- int parameters Q (cell counts per side s: Q[Q_NX + s], Q[Q_NY + s])
+Q_N, Q_N1, Q_N2, Q_FIXED, Q_STALL_EVENTS, Q_SYNC_EVENTS, Q_MAX_EVENTS = range(7)
+Q_NX, Q_NY = 7, 9  # 7, 8 and 9, 10
+NQ = 12
+# ---- float state S
+S_T, S_TBASE, S_X, S_V, S_TP, S_XZ, S_KE1, S_KE2, S_EDISS, S_IMP1, S_IMP2 = range(11)
+S_TPREV, S_STALL_T0, S_TSTOP = 11, 12, 13
+NS = 16
+# ---- int state I
+I_EVENTS, I_COLL, I_TC, I_PCOLL, I_WCOLL, I_ISAMPLE, I_ISNAP, I_NBUF = range(8)
+I_STALL_N0, I_SYNC_N0, I_PCNT, I_HAVE_PREV = 8, 9, 10, 11
+I_ZC0, I_ZC1 = 12, 14  # zone columns of side s: [I[I_ZC0 + s], I[I_ZC1 + s]]
+I_NCROSS, I_NSTALE, I_NZONE = 16, 17, 18  # diagnostics: cell crossings, stale events, zone scans
+NI = 24
+
+# ---- sample buffer columns (float) and (int)
+O_X, O_V, O_T1, O_T2, O_F1, O_F2, O_KE, O_EP, O_ED = range(9)
+NO = 9
+OI_EVENTS, OI_COLL, OI_TC = 0, 1, 2
+NOI = 3
+
+# ---- run_block status codes
+ST_BUDGET, ST_BUFFER, ST_SNAPSHOT, ST_SYNC, ST_END = 0, 1, 2, 3, 4
+ST_WALL_DISTANCE, ST_TEMPERATURE_RATIO, ST_MAX_EVENTS, ST_STALL = 5, 6, 7, 8
+
+#: the temperature-ratio stop is checked every this many events (and at every sample)
+TRATIO_CHECK_EVENTS = 1024
+
+
+# ============================================================================ heap (indexed)
+# A 4-ary min-heap: hk[k], hid[k] are the key (event time) and particle of slot k, hpos[idx]
+# the slot of particle idx; the children of slot k are 4k+1..4k+4. Keys are kept in the heap
+# itself so that a sift reads contiguous memory (the 4 children share a cache line), and the
+# 4-ary tree halves the depth of a binary one.
+@njit(cache=True, inline="always", error_model="numpy")
+def _sift_up(k, t, idx, hk, hid, hpos):
+    while k > 0:
+        p = (k - 1) >> 2
+        tp = hk[p]
+        if tp <= t:
+            break
+        pid = hid[p]
+        hk[k] = tp
+        hid[k] = pid
+        hpos[pid] = k
+        k = p
+    hk[k] = t
+    hid[k] = idx
+    hpos[idx] = k
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _sift_down(k, t, idx, n, hk, hid, hpos):
+    while True:
+        c = 4 * k + 1
+        if c >= n:
+            break
+        m = c
+        tm = hk[c]
+        if c + 3 < n:
+            t1 = hk[c + 1]
+            t2 = hk[c + 2]
+            t3 = hk[c + 3]
+            if t1 < tm:
+                m = c + 1
+                tm = t1
+            if t2 < tm:
+                m = c + 2
+                tm = t2
+            if t3 < tm:
+                m = c + 3
+                tm = t3
+        else:
+            for c2 in range(c + 1, n):
+                if hk[c2] < tm:
+                    m = c2
+                    tm = hk[c2]
+        if tm >= t:
+            break
+        mid = hid[m]
+        hk[k] = tm
+        hid[k] = mid
+        hpos[mid] = k
+        k = m
+    hk[k] = t
+    hid[k] = idx
+    hpos[idx] = k
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def heap_update(idx, hk, hid, hpos, et):
+    """Restore the heap after et[idx] changed (either direction)."""
+    k = hpos[idx]
+    t = et[idx]
+    if k > 0 and hk[(k - 1) >> 2] > t:
+        _sift_up(k, t, idx, hk, hid, hpos)
+    else:
+        _sift_down(k, t, idx, hk.shape[0], hk, hid, hpos)
+
+
+@njit(cache=True, error_model="numpy")
+def heap_build(hk, hid, hpos, et):
+    n = hk.shape[0]
+    for k in range(n):
+        hk[k] = et[k]
+        hid[k] = k
+        hpos[k] = k
+    for k in range((n - 2) // 4, -1, -1):
+        _sift_down(k, hk[k], hid[k], n, hk, hid, hpos)
+
+
+# ============================================================================ cells
+# Each chamber (side s) has its own grid over the whole box, sized to that chamber's density:
+# nx = Q[Q_NX + s], ny = Q[Q_NY + s] cells of P[P_WX + s] x P[P_WY + s], x-major (c = cx*ny + cy,
+# so a column is a contiguous range), doubly linked lists head[s, c] -> D[i, LNK] (next) and
+# G[i, PRV]. A scan therefore only meets disks of its own side.
+@njit(cache=True, inline="always", error_model="numpy")
+def _cell_index(x, y, s, P, Q):
+    nx = Q[Q_NX + s]
+    ny = Q[Q_NY + s]
+    cx = int(math.floor(x / P[P_WX + s]))
+    cy = int(math.floor(y / P[P_WY + s]))
+    cx = min(max(cx, 0), nx - 1)
+    cy = min(max(cy, 0), ny - 1)
+    return cx * ny + cy
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _cell_insert(i, c, D, G, head):
+    s = G[i, SIDE]
+    h = head[s, c]
+    D[i, LNK] = h
+    G[i, PRV] = -1
+    if h >= 0:
+        G[h, PRV] = i
+    head[s, c] = i
+    G[i, CELL] = c
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _cell_remove(i, D, G, head):
+    p = G[i, PRV]
+    n = int(D[i, LNK])
+    if p >= 0:
+        D[p, LNK] = n
+    else:
+        head[G[i, SIDE], G[i, CELL]] = n
+    if n >= 0:
+        G[n, PRV] = p
+
+
+# ============================================================================ predictions
+@njit(cache=True, inline="always", error_model="numpy")
+def _advance(i, t, D):
+    dt = t - D[i, TL]
+    D[i, RX] += D[i, VX] * dt
+    D[i, RY] += D[i, VY] * dt
+    D[i, TL] = t
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _scan_cell(i, j, t, x, y, u, w, sigma2, best, bj, D):
+    """Best collision of disk i (at (x, y) at time t) with the list of disks starting at j."""
+    while j >= 0:
+        if j != i:
+            dtj = t - D[j, TL]
+            dx = x - (D[j, RX] + D[j, VX] * dtj)
+            dy = y - (D[j, RY] + D[j, VY] * dtj)
+            tt = pair_time_below(dx, dy, u - D[j, VX], w - D[j, VY], sigma2, best)
+            if tt < best:
+                best = tt
+                bj = j
+        j = int(D[j, LNK])
+    return best, bj
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def predict(i, t, scan, D, G, et, EI, head, P, Q, S):
+    """New event of disk i, which is at time t (D[i, TL] == t).
+
+    scan = -1: full prediction (all 9 neighbour cells); scan = 0..3: the disk just crossed into
+    its cell in direction scan, only the newly adjacent cells are scanned and the cached best
+    collision (D[i, CT], G[i, CP], G[i, CC]) is kept.
+    """
+    sigma = P[P_SIGMA]
+    h = 0.5 * sigma
+    sigma2 = sigma * sigma
+    side = G[i, SIDE]
+    nx = Q[Q_NX + side]
+    ny = Q[Q_NY + side]
+    wx = P[P_WX + side]
+    wy = P[P_WY + side]
+    x = D[i, RX]
+    y = D[i, RY]
+    u = D[i, VX]
+    w = D[i, VY]
+    c = G[i, CELL]
+    cx = c // ny
+    cy = c - cx * ny
+
+    # ---- disk-disk candidates
+    if scan >= 0:
+        # the cached best candidate stands for the whole old neighbourhood only while its partner
+        # is unchanged; otherwise the runner-up candidates are unknown: scan everything
+        bj = G[i, CP]
+        if bj < 0 or G[bj, CNT] != G[i, CC]:
+            if not (bj < 0 and D[i, CT] == INF):
+                scan = -1
+    if scan < 0:
+        best = INF
+        bj = -1
+        for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
+            for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                best, bj = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
+                                      best, bj, D)
+        bt = t + best
+        bc = G[bj, CNT] if bj >= 0 else 0
+    else:
+        bj = G[i, CP]
+        bc = G[i, CC]
+        best = D[i, CT] - t if bj >= 0 else INF
+        if scan < 2:
+            ix = cx + 1 if scan == 0 else cx - 1
+            if 0 <= ix < nx:
+                for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                    b2, j2 = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
+                                        best, -1, D)
+                    if j2 >= 0:
+                        best = b2
+                        bj = j2
+                        bc = G[j2, CNT]
+        else:
+            iy = cy + 1 if scan == 2 else cy - 1
+            if 0 <= iy < ny:
+                for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
+                    b2, j2 = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
+                                        best, -1, D)
+                    if j2 >= 0:
+                        best = b2
+                        bj = j2
+                        bc = G[j2, CNT]
+        bt = t + best
+    if bj >= 0:
+        D[i, CT] = bt
+        G[i, CP] = bj
+        G[i, CC] = bc
+    else:
+        D[i, CT] = INF
+        G[i, CP] = -1
+        bt = INF
+    tbest = bt - t
+    typ = EV_DISK if bj >= 0 else EV_NONE
+    part = bj
+
+    # ---- walls along x (and the fixed piston)
+    fixed = Q[Q_FIXED] != 0
+    if u > 0.0:
+        if side == 0:
+            if fixed:
+                tt = (S[S_X] - h - x) / u
+                if tt < tbest:
+                    tbest = max(tt, 0.0)
+                    typ = EV_FPISTON
+        else:
+            tt = (P[P_LX] - h - x) / u
+            if tt < tbest:
+                tbest = max(tt, 0.0)
+                typ = EV_WALLX
+    elif u < 0.0:
+        if side == 0:
+            tt = (h - x) / u
+            if tt < tbest:
+                tbest = max(tt, 0.0)
+                typ = EV_WALLX
+        elif fixed:
+            tt = (S[S_X] + h - x) / u
+            if tt < tbest:
+                tbest = max(tt, 0.0)
+                typ = EV_FPISTON
+    # ---- walls along y
+    if w > 0.0:
+        tt = (P[P_LY] - h - y) / w
+        if tt < tbest:
+            tbest = max(tt, 0.0)
+            typ = EV_WALLY
+    elif w < 0.0:
+        tt = (h - y) / w
+        if tt < tbest:
+            tbest = max(tt, 0.0)
+            typ = EV_WALLY
+    # ---- cell crossings
+    if u > 0.0 and cx < nx - 1:
+        tt = ((cx + 1) * wx - x) / u
+        if tt < tbest:
+            tbest = max(tt, 0.0)
+            typ = EV_CELL
+            part = 0
+    elif u < 0.0 and cx > 0:
+        tt = (cx * wx - x) / u
+        if tt < tbest:
+            tbest = max(tt, 0.0)
+            typ = EV_CELL
+            part = 1
+    if w > 0.0 and cy < ny - 1:
+        tt = ((cy + 1) * wy - y) / w
+        if tt < tbest:
+            tbest = max(tt, 0.0)
+            typ = EV_CELL
+            part = 2
+    elif w < 0.0 and cy > 0:
+        tt = (cy * wy - y) / w
+        if tt < tbest:
+            tbest = max(tt, 0.0)
+            typ = EV_CELL
+            part = 3
+
+    if typ == EV_DISK:
+        et[i] = bt
+        EI[i, EPART] = bj
+        EI[i, ECNT] = bc
+    else:
+        et[i] = t + tbest if typ != EV_NONE else INF
+        EI[i, EPART] = part
+    EI[i, ETYPE] = typ
+
+
+# ============================================================================ piston
+@njit(cache=True, inline="always", error_model="numpy")
+def _piston_at(t, S, P):
+    """Piston position and velocity at time t (it moves on a parabola under the reservoir)."""
+    tau = t - S[S_TP]
+    a = P[P_ACC]
+    return S[S_X] + S[S_V] * tau + 0.5 * a * tau * tau, S[S_V] + a * tau
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _advance_piston(t, S, P):
+    X, V = _piston_at(t, S, P)
+    S[S_X] = X
+    S[S_V] = V
+    S[S_TP] = t
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _contact_time(i, t, X, V, D, G, P):
+    """Time from t until disk i touches the piston (at X, V at time t); inf if never."""
+    h = 0.5 * P[P_SIGMA]
+    xi = D[i, RX] + D[i, VX] * (t - D[i, TL])
+    if G[i, SIDE] == 0:
+        return gap_time(X - xi - h, V - D[i, VX], P[P_ACC])
+    return gap_time(xi - X - h, D[i, VX] - V, -P[P_ACC])
+
+
+@njit(cache=True, error_model="numpy")
+def _set_zone(S, P, Q, I):
+    """Zone columns of each side's grid: those a disk can touch the piston from while the piston
+    stays within P_ZONE of the zone centre S_XZ."""
+    eps = 1e-9 * P[P_SIGMA]
+    reach = P[P_ZONE] + 0.5 * P[P_SIGMA] + eps
+    for s in range(2):
+        nx = Q[Q_NX + s]
+        c0 = int(math.floor((S[S_XZ] - reach) / P[P_WX + s]))
+        c1 = int(math.floor((S[S_XZ] + reach) / P[P_WX + s]))
+        I[I_ZC0 + s] = min(max(c0, 0), nx - 1)
+        I[I_ZC1 + s] = min(max(c1, 0), nx - 1)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def piston_full(t, D, G, et, EI, head, P, Q, S, I):
+    """Re-predict the piston's event from scratch (its zone, walls and zone disks) at time t;
+    the caller restores the heap (heap_update of particle N)."""
+    N = Q[Q_N]
+    if Q[Q_FIXED] != 0:
+        et[N] = INF
+        EI[N, ETYPE] = EV_NONE
+        return
+    I[I_NZONE] += 1
+    X, V = _piston_at(t, S, P)
+    a = P[P_ACC]
+    d = P[P_ZONE]
+    best = gap_time(S[S_XZ] + d - X, -V, -a)
+    typ = EV_ZONE
+    part = -1
+    tt = gap_time(X - (S[S_XZ] - d), V, a)
+    if tt < best:
+        best = tt
+    tt = gap_time(X, V, a)
+    if tt < best:
+        best = tt
+        typ = EV_PWALL
+    tt = gap_time(P[P_LX] - X, -V, -a)
+    if tt < best:
+        best = tt
+        typ = EV_PWALL
+    for s in range(2):
+        ny = Q[Q_NY + s]
+        for c in range(I[I_ZC0 + s] * ny, (I[I_ZC1 + s] + 1) * ny):
+            i = head[s, c]
+            while i >= 0:
+                tt = _contact_time(i, t, X, V, D, G, P)
+                if tt < best:
+                    best = tt
+                    typ = EV_PDISK
+                    part = i
+                i = int(D[i, LNK])
+    et[N] = t + best
+    EI[N, ETYPE] = typ
+    EI[N, EPART] = part
+    EI[N, ECNT] = G[part, CNT] if part >= 0 else 0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _piston_check(i, t, D, G, et, EI, P, Q, S, I):
+    """After disk i changed (at time t): make it the piston's event if it hits first (the
+    caller restores the heap for particle N). Returns True if the piston's event changed."""
+    s = G[i, SIDE]
+    cx = G[i, CELL] // Q[Q_NY + s]
+    if cx < I[I_ZC0 + s] or cx > I[I_ZC1 + s]:
+        return False
+    X, V = _piston_at(t, S, P)
+    tt = t + _contact_time(i, t, X, V, D, G, P)
+    N = Q[Q_N]
+    if tt < et[N]:
+        et[N] = tt
+        EI[N, ETYPE] = EV_PDISK
+        EI[N, EPART] = i
+        EI[N, ECNT] = G[i, CNT]
+        return True
+    return False
+
+
+# ============================================================================ rebuild / sync
+@njit(cache=True, error_model="numpy")
+def sort_by_cell(D, G, perm, P, Q):
+    """Renumber the disks in cell order (side, then x-major cell) so that the disks a neighbour
+    scan visits are close in memory. A stable counting sort, run at sync points only (so the
+    numbering is a function of the synchronised state); perm[k] is the original index (the
+    writer's order) of the disk now at k. Allocates (outside the event loop)."""
+    N = Q[Q_N]
+    n0 = Q[Q_NX] * Q[Q_NY]
+    n1 = Q[Q_NX + 1] * Q[Q_NY + 1]
+    start = np.zeros(n0 + n1 + 1, np.int64)
+    key = np.empty(N, np.int64)
+    for i in range(N):
+        s = G[i, SIDE]
+        k = _cell_index(D[i, RX], D[i, RY], s, P, Q) + (n0 if s == 1 else 0)
+        key[i] = k
+        start[k + 1] += 1
+    for k in range(n0 + n1):
+        start[k + 1] += start[k]
+    order = np.empty(N, np.int64)
+    for i in range(N):
+        k = key[i]
+        order[start[k]] = i
+        start[k] += 1
+    D2 = D.copy()
+    side = G[:, SIDE].copy()
+    perm2 = perm.copy()
+    for k in range(N):
+        i = order[k]
+        for c in range(ND):
+            D[k, c] = D2[i, c]
+        G[k, SIDE] = side[i]
+        perm[k] = perm2[i]
+
+
+@njit(cache=True, error_model="numpy")
+def rebuild(D, G, et, EI, head, hk, hid, hpos, P, Q, S, I):
+    """Rebuild cells, energies and all events from the disks' positions (all at S_T)."""
+    N = Q[Q_N]
+    m = P[P_M]
+    t = S[S_T]
+    head[:] = -1
+    ke1 = 0.0
+    ke2 = 0.0
+    for i in range(N):
+        G[i, CNT] = 0
+        _cell_insert(i, _cell_index(D[i, RX], D[i, RY], G[i, SIDE], P, Q), D, G, head)
+        e = 0.5 * m * (D[i, VX] * D[i, VX] + D[i, VY] * D[i, VY])
+        if G[i, SIDE] == 0:
+            ke1 += e
+        else:
+            ke2 += e
+    S[S_KE1] = ke1
+    S[S_KE2] = ke2
+    I[I_PCNT] = 0
+    for i in range(N):
+        predict(i, t, -1, D, G, et, EI, head, P, Q, S)
+    S[S_XZ] = _piston_at(t, S, P)[0]
+    _set_zone(S, P, Q, I)
+    piston_full(t, D, G, et, EI, head, P, Q, S, I)
+    heap_build(hk, hid, hpos, et)
+
+
+@njit(cache=True, error_model="numpy")
+def advance_all(D, P, Q, S):
+    """Move every disk and the piston to the current time S_T and move the time base there."""
+    N = Q[Q_N]
+    t = S[S_T]
+    for i in range(N):
+        _advance(i, t, D)
+        D[i, TL] = 0.0
+        D[i, TLAST] -= t
+    _advance_piston(t, S, P)
+    S[S_TP] = 0.0
+    S[S_TBASE] += t
+    S[S_T] = 0.0
+
+
+# ============================================================================ samples
+@njit(cache=True, error_model="numpy")
+def record_sample(t_abs, outt, out, outi, P, Q, S, I):
+    """Append the observables at absolute time t_abs (>= every processed event) to the buffer."""
+    k = I[I_NBUF]
+    X, V = _piston_at(t_abs - S[S_TBASE], S, P)
+    outt[k] = t_abs
+    out[k, O_X] = X
+    out[k, O_V] = V
+    out[k, O_T1] = S[S_KE1] / Q[Q_N1] if Q[Q_N1] > 0 else 0.0
+    out[k, O_T2] = S[S_KE2] / Q[Q_N2] if Q[Q_N2] > 0 else 0.0
+    f1 = 0.0
+    f2 = 0.0
+    if I[I_HAVE_PREV] != 0:
+        dt = t_abs - S[S_TPREV]
+        if dt > 0.0:
+            f1 = S[S_IMP1] / dt
+            f2 = S[S_IMP2] / dt
+    out[k, O_F1] = f1
+    out[k, O_F2] = f2 + P[P_F2]
+    out[k, O_KE] = S[S_KE1] + S[S_KE2]
+    out[k, O_EP] = 0.0 if Q[Q_FIXED] != 0 else 0.5 * P[P_MP] * V * V
+    out[k, O_ED] = S[S_EDISS]
+    outi[k, OI_EVENTS] = I[I_EVENTS]
+    outi[k, OI_COLL] = I[I_COLL]
+    outi[k, OI_TC] = I[I_TC]
+    S[S_IMP1] = 0.0
+    S[S_IMP2] = 0.0
+    S[S_TPREV] = t_abs
+    I[I_HAVE_PREV] = 1
+    I[I_NBUF] = k + 1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _stop_check(S, P, Q, I):
+    """Wall-distance and temperature-ratio stop conditions on the current state."""
+    if P[P_WALL_DIST] > 0.0:
+        X = _piston_at(S[S_T], S, P)[0]
+        if X < P[P_WALL_DIST] or P[P_LX] - X < P[P_WALL_DIST]:
+            return ST_WALL_DISTANCE
+    if P[P_TRATIO] > 0.0 and Q[Q_N1] > 0 and Q[Q_N2] > 0:
+        t1 = S[S_KE1] / Q[Q_N1]
+        t2 = S[S_KE2] / Q[Q_N2]
+        hi = max(t1, t2)
+        if hi > 0.0 and min(t1, t2) < P[P_TRATIO] * hi:
+            return ST_TEMPERATURE_RATIO
+    return -1
+
+
+# ============================================================================ events
+@njit(cache=True, inline="always", error_model="numpy")
+def _ke(i, D, m):
+    return 0.5 * m * (D[i, VX] * D[i, VX] + D[i, VY] * D[i, VY])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _add_ke(i, de, G, S):
+    if G[i, SIDE] == 0:
+        S[S_KE1] += de
+    else:
+        S[S_KE2] += de
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _collide_disks(i, j, t, D, G, P, Q, S, I):
+    """Disk-disk collision of i and j, both at time t (TC model: elastic if either collided less
+    than tc ago)."""
+    m = P[P_M]
+    dx = D[i, RX] - D[j, RX]
+    dy = D[i, RY] - D[j, RY]
+    r = math.sqrt(dx * dx + dy * dy)
+    nx = dx / r
+    ny = dy / r
+    tc = P[P_TC]
+    elastic = (t - D[i, TLAST] < tc) or (t - D[j, TLAST] < tc)
+    alpha = 1.0 if elastic else P[P_ALPHA]
+    ei = _ke(i, D, m)
+    ej = _ke(j, D, m)
+    a, b, c, d, gn = disk_disk(D[i, VX], D[i, VY], D[j, VX], D[j, VY], nx, ny, alpha)
+    D[i, VX] = a
+    D[i, VY] = b
+    D[j, VX] = c
+    D[j, VY] = d
+    _add_ke(i, _ke(i, D, m) - ei, G, S)
+    _add_ke(j, _ke(j, D, m) - ej, G, S)
+    if elastic:
+        if P[P_ALPHA] < 1.0:
+            I[I_TC] += 1
+    else:
+        S[S_EDISS] += disk_disk_loss(gn, alpha, m)
+    I[I_COLL] += 1
+    G[i, CNT] += 1
+    G[j, CNT] += 1
+    D[i, TLAST] = t
+    D[j, TLAST] = t
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _hit_piston(i, t, D, G, P, Q, S, I):
+    """Disk i hits the moving piston at time t (piston advanced to t)."""
+    m = P[P_M]
+    u = D[i, VX]
+    e0 = _ke(i, D, m)
+    u2, V2 = disk_piston(u, S[S_V], m, P[P_MP])
+    D[i, VX] = u2
+    S[S_V] = V2
+    _add_ke(i, _ke(i, D, m) - e0, G, S)
+    if G[i, SIDE] == 0:
+        S[S_IMP1] += m * (u - u2)
+    else:
+        S[S_IMP2] -= m * (u - u2)
+    I[I_PCOLL] += 1
+    G[i, CNT] += 1
+    I[I_PCNT] += 1
+    D[i, TLAST] = t
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _hit_wall(i, typ, t, D, G, P, I):
+    """Disk i hits a box wall or the fixed piston at time t."""
+    if typ == EV_WALLX:
+        D[i, VX] = -D[i, VX]
+        I[I_WCOLL] += 1
+    elif typ == EV_WALLY:
+        D[i, VY] = -D[i, VY]
+        I[I_WCOLL] += 1
+    G[i, CNT] += 1
+    D[i, TLAST] = t
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _cross_cell(i, D, G, EI, head, Q, I):
+    """Disk i crosses into the neighbouring cell in direction EI[i, EPART]; returns it."""
+    I[I_NCROSS] += 1
+    dirn = EI[i, EPART]
+    c = G[i, CELL]
+    ny = Q[Q_NY + G[i, SIDE]]
+    if dirn == 0:
+        c2 = c + ny
+    elif dirn == 1:
+        c2 = c - ny
+    elif dirn == 2:
+        c2 = c + 1
+    else:
+        c2 = c - 1
+    _cell_remove(i, D, G, head)
+    _cell_insert(i, c2, D, G, head)
+    return dirn
+
+
+# ============================================================================ the block loop
+@njit(cache=True, error_model="numpy")
+def run_block(D, G, et, EI, head, hk, hid, hpos, P, Q, S, I, times, snaps, outt, out, outi,
+              budget):
+    """Run events until a block boundary; return a status code (ST_*).
+
+    times: absolute sample times (all of them; the next is times[I_ISAMPLE]); snaps: absolute
+    snapshot times (next snaps[I_ISNAP]); outt/out/outi: the sample buffer (I_NBUF rows used);
+    budget: at most this many events in this call.
+
+    Each event is processed in two steps: its own update (collision, reflection, cell change)
+    names at most two disks to re-predict and whether the piston's event must be recomputed;
+    then one common tail re-predicts them (one call site per helper keeps the inlined loop
+    small).
+    """
+    N = Q[Q_N]
+    ntimes = times.shape[0]
+    nsnap = snaps.shape[0]
+    nbufmax = outt.shape[0]
+    max_events = Q[Q_MAX_EVENTS]
+    sync_events = Q[Q_SYNC_EVENTS]
+    stall_events = Q[Q_STALL_EVENTS]
+    fixed = Q[Q_FIXED] != 0
+    n_done = 0
+    while True:
+        tbase = S[S_TBASE]
+        top = hid[0]
+        te = hk[0]
+        if I[I_ISNAP] < nsnap:
+            tsn = snaps[I[I_ISNAP]] - tbase
+            if tsn <= te and (I[I_ISAMPLE] >= ntimes or tsn <= times[I[I_ISAMPLE]] - tbase):
+                return ST_SNAPSHOT
+        if I[I_ISAMPLE] < ntimes:
+            ts = times[I[I_ISAMPLE]] - tbase
+            if ts <= te:
+                if I[I_NBUF] >= nbufmax:
+                    return ST_BUFFER
+                record_sample(times[I[I_ISAMPLE]], outt, out, outi, P, Q, S, I)
+                I[I_ISAMPLE] += 1
+                if I[I_ISAMPLE] >= ntimes:
+                    return ST_END
+                st = _stop_check(S, P, Q, I)
+                if st >= 0:
+                    S[S_TSTOP] = tbase + S[S_T]
+                    return st
+                continue
+        else:
+            return ST_END
+        if I[I_EVENTS] - I[I_SYNC_N0] >= sync_events:
+            return ST_SYNC
+        if max_events >= 0 and I[I_EVENTS] >= max_events:
+            S[S_TSTOP] = tbase + S[S_T]
+            return ST_MAX_EVENTS
+        if n_done >= budget:
+            return ST_BUDGET
+
+        # ---- one event: its own update
+        S[S_T] = te
+        p1 = -1  # disks to re-predict
+        p2 = -1
+        scan1 = -1  # cell-crossing direction of p1 (partial scan) or -1
+        rescan_piston = False
+        piston_moved = False  # the piston's event time changed: restore the heap for it
+        if top == N:
+            rescan_piston = True
+            typ = EI[N, ETYPE]
+            if typ == EV_PDISK:
+                i = EI[N, EPART]
+                if G[i, CNT] == EI[N, ECNT]:
+                    _advance_piston(te, S, P)
+                    _advance(i, te, D)
+                    _hit_piston(i, te, D, G, P, Q, S, I)
+                    p1 = i
+            else:
+                _advance_piston(te, S, P)
+                if typ == EV_PWALL:
+                    S[S_V] = -S[S_V]
+                    I[I_PCNT] += 1
+                    # keep the piston inside the box against round-off
+                    S[S_X] = min(max(S[S_X], 0.0), P[P_LX])
+                elif typ == EV_ZONE:
+                    S[S_XZ] = S[S_X]
+                    _set_zone(S, P, Q, I)
+        else:
+            i = top
+            typ = EI[i, ETYPE]
+            _advance(i, te, D)
+            p1 = i
+            if typ == EV_DISK:
+                j = EI[i, EPART]
+                if G[j, CNT] != EI[i, ECNT]:
+                    I[I_NSTALE] += 1
+                else:
+                    _advance(j, te, D)
+                    _collide_disks(i, j, te, D, G, P, Q, S, I)
+                    p2 = j
+            elif typ == EV_CELL:
+                scan1 = _cross_cell(i, D, G, EI, head, Q, I)
+            elif typ == EV_FPISTON:
+                u = D[i, VX]
+                D[i, VX] = -u
+                if G[i, SIDE] == 0:
+                    S[S_IMP1] += 2.0 * P[P_M] * u
+                else:
+                    S[S_IMP2] -= 2.0 * P[P_M] * u
+                I[I_PCOLL] += 1
+                G[i, CNT] += 1
+                D[i, TLAST] = te
+            else:
+                _hit_wall(i, typ, te, D, G, P, I)
+
+        # ---- common tail: re-predict the disks named above, then the piston
+        for k in range(2):
+            idx = p1 if k == 0 else p2
+            if idx < 0:
+                continue
+            predict(idx, te, scan1 if k == 0 else -1, D, G, et, EI, head, P, Q, S)
+            heap_update(idx, hk, hid, hpos, et)
+            if not fixed and not rescan_piston:
+                if _piston_check(idx, te, D, G, et, EI, P, Q, S, I):
+                    piston_moved = True
+        if rescan_piston:
+            piston_full(te, D, G, et, EI, head, P, Q, S, I)
+            piston_moved = True
+        if piston_moved and not fixed:
+            heap_update(N, hk, hid, hpos, et)
+        I[I_EVENTS] += 1
+        n_done += 1
+
+        # ---- stops that can happen at any event
+        if rescan_piston and P[P_WALL_DIST] > 0.0:
+            st = _stop_check(S, P, Q, I)
+            if st >= 0:
+                S[S_TSTOP] = tbase + te
+                return st
+        if P[P_TRATIO] > 0.0 and (I[I_EVENTS] & (TRATIO_CHECK_EVENTS - 1)) == 0:
+            st = _stop_check(S, P, Q, I)
+            if st >= 0:
+                S[S_TSTOP] = tbase + te
+                return st
+        if I[I_EVENTS] - I[I_STALL_N0] >= stall_events:
+            tnow = tbase + te
+            if tnow - S[S_STALL_T0] <= P[P_STALL_REL] * max(1.0, abs(tnow)):
+                S[S_TSTOP] = tnow
+                return ST_STALL
+            I[I_STALL_N0] = I[I_EVENTS]
+            S[S_STALL_T0] = tnow
+
+
+@njit(cache=True, error_model="numpy")
+def positions_at(t_abs, D, S, Q, outx, outy, outvx, outvy):
+    """Positions (and velocities) of all disks at absolute time t_abs (no state change)."""
+    t = t_abs - S[S_TBASE]
+    for i in range(Q[Q_N]):
+        dt = t - D[i, TL]
+        outx[i] = D[i, RX] + D[i, VX] * dt
+        outy[i] = D[i, RY] + D[i, VY] * dt
+        outvx[i] = D[i, VX]
+        outvy[i] = D[i, VY]

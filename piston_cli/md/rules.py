@@ -1,0 +1,134 @@
+"""Collision rules and contact-time solvers of the event-driven MD (physics.md section 3).
+
+Pure, jitted, scalar functions: they take velocities (and geometry) and return new velocities or
+times; they touch no array. The kernel (``kernel.py``) inlines them in its event loop, the tests
+call them directly against the formulas.
+
+Units: lengths in sigma, masses in m, k_B = 1 (but every function takes sigma and m explicitly).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+INF = math.inf
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def disk_disk(vix, viy, vjx, vjy, nx, ny, alpha):
+    """Disk-disk collision with normal restitution ``alpha`` (physics.md 3).
+
+    ``(nx, ny)`` is the unit normal (r_i - r_j) / sigma at contact and g = v_i - v_j. The pair must
+    be approaching (g.n < 0); equal masses are assumed:
+    v_i' = v_i - (1 + alpha)/2 (g.n) n,  v_j' = v_j + (1 + alpha)/2 (g.n) n.
+    Returns (vix', viy', vjx', vjy', gn) with gn = g.n before the collision; the energy lost is
+    (1 - alpha^2) (m/4) gn^2.
+    """
+    gn = (vix - vjx) * nx + (viy - vjy) * ny
+    h = 0.5 * (1.0 + alpha) * gn
+    return vix - h * nx, viy - h * ny, vjx + h * nx, vjy + h * ny, gn
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def disk_disk_loss(gn, alpha, m):
+    """Kinetic energy dissipated by one disk-disk collision, (1 - alpha^2) (m/4) (g.n)^2."""
+    return (1.0 - alpha * alpha) * 0.25 * m * gn * gn
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def disk_piston(u, V, m, M):
+    """Elastic disk-piston collision along x (physics.md 3). Returns (u', V').
+
+    u' = ((m - M) u + 2 M V)/(m + M), V' = ((M - m) V + 2 m u)/(m + M); for M = inf u' = 2V - u
+    and V' = V. The disk's y velocity is unchanged (not an argument).
+    """
+    if math.isinf(M):
+        return 2.0 * V - u, V
+    s = m + M
+    return ((m - M) * u + 2.0 * M * V) / s, ((M - m) * V + 2.0 * m * u) / s
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def wall(u):
+    """Specular elastic reflection on a wall normal to this velocity component."""
+    return -u
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def pair_time(dx, dy, dvx, dvy, sigma2):
+    """Time until two disks at separation (dx, dy) with relative velocity (dvx, dvy) touch.
+
+    Only approaching pairs (b = dr.dv < 0) can collide; a separating or tangential pair never
+    does (Bannerman et al. 2012), which is what keeps a just-collided pair from re-colliding.
+    The root is taken in the cancellation-free form c / (-b + sqrt(b^2 - dv^2 c)) with
+    c = |dr|^2 - sigma^2; a slightly overlapping approaching pair (c < 0, round-off) gets 0.
+    Returns inf when the disks miss each other.
+    """
+    b = dx * dvx + dy * dvy
+    if b >= 0.0:
+        return INF
+    c = dx * dx + dy * dy - sigma2
+    if c <= 0.0:
+        return 0.0
+    v2 = dvx * dvx + dvy * dvy
+    disc = b * b - v2 * c
+    if disc <= 0.0:
+        return INF
+    return c / (-b + math.sqrt(disc))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def gap_time(g0, g1, g2):
+    """First time tau >= 0 at which a gap g(tau) = g0 + g1 tau + g2 tau^2 / 2 closes.
+
+    Used for disk-piston contacts (the piston moves on a parabola under the reservoir force),
+    for the piston reaching a wall and for the piston leaving its zone. A slightly negative gap
+    (round-off) counts as zero. Roots come from the stable quadratic formula: with
+    q = -(g1 + sign(g1) sqrt(disc))/2 the roots are q/A and g0/q, neither suffers cancellation.
+    Returns inf if the gap never closes.
+    """
+    if g0 < 0.0:
+        g0 = 0.0
+    a = 0.5 * g2
+    if a == 0.0:
+        if g1 < 0.0:
+            return -g0 / g1
+        return INF
+    if a < 0.0:
+        # concave: the gap closes for sure; one root >= 0, the other <= 0
+        disc = g1 * g1 - 4.0 * a * g0
+        sq = math.sqrt(disc)
+        if g1 >= 0.0:
+            return (g1 + sq) / (-2.0 * a)
+        return 2.0 * g0 / (sq - g1)
+    # convex: closes only if approaching fast enough
+    if g1 >= 0.0:
+        return INF
+    disc = g1 * g1 - 4.0 * a * g0
+    if disc < 0.0:
+        return INF
+    return 2.0 * g0 / (math.sqrt(disc) - g1)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def pair_time_below(dx, dy, dvx, dvy, sigma2, best):
+    """pair_time, but returns inf at once when the contact cannot come before ``best``.
+
+    The root c / (-b + sqrt(disc)) is at least c / (-2 b), so c >= -2 b best rules the pair out
+    without a square root or a division (most candidates of a neighbour scan go this way).
+    """
+    b = dx * dvx + dy * dvy
+    if b >= 0.0:
+        return INF
+    c = dx * dx + dy * dy - sigma2
+    if c <= 0.0:
+        return 0.0
+    if c >= -2.0 * b * best:
+        return INF
+    v2 = dvx * dvx + dvy * dvy
+    disc = b * b - v2 * c
+    if disc <= 0.0:
+        return INF
+    return c / (-b + math.sqrt(disc))

@@ -1,0 +1,178 @@
+"""Checkpoint and resume: bit-for-bit continuation, interrupts, kill -9 (physics-free plumbing)."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from piston_cli.config import from_dict
+from piston_cli.md import engine
+from piston_cli.md.sink import MemoryWriter, run_in_memory
+from piston_cli.runtime import RunControl
+
+
+def small_cfg(**kw):
+    base = dict(N1=60, N2=60, alpha=0.98, M=30.0, Lx=30.0, Ly=15.0, T1=1.0, T2=1.0, t_end=300.0,
+                seed=5, md={"sync_events": 1000})
+    base.update(kw)
+    t_end = base["t_end"]
+    base["record"] = {"dt": t_end / 300, "snapshots": [0.0, t_end / 6, t_end / 2, t_end * 0.998],
+                      "snapshot_velocities": True}
+    return from_dict(base)
+
+
+class StopAfter(RunControl):
+    """A RunControl whose stop flag goes up after ``n`` progress polls (i.e. kernel blocks)."""
+
+    def __init__(self, n_reports):
+        super().__init__(checkpoint_every=0.0)
+        self.left = n_reports
+
+    def report(self, t, **info):
+        self.left -= 1
+        if self.left <= 0:
+            self.request_stop("test")
+
+
+def assert_same(a: MemoryWriter, b: MemoryWriter):
+    assert np.array_equal(a.time, b.time)
+    assert set(a.values) == set(b.values)
+    for k in a.values:
+        assert np.array_equal(a[k], b[k]), k
+    assert len(a.frames) == len(b.frames)
+    for (ta, pa, va), (tb, pb, vb) in zip(a.frames, b.frames):
+        assert ta == tb and np.array_equal(pa, pb) and np.array_equal(va, vb)
+
+
+def test_resume_bit_for_bit(tmp_path, monkeypatch):
+    cfg = small_cfg()
+    ra, wa = run_in_memory(cfg)
+    assert ra.stop_reason == "t_end" and ra.events > 10 * 1000  # many sync points
+    # B: small kernel blocks so that the interrupt falls between sync points
+    monkeypatch.setattr(engine, "REPORT_SECONDS", 0.0)
+    monkeypatch.setattr(engine, "BLOCK_SECONDS", 1e-4)
+    wb = MemoryWriter()
+    rb1, _ = run_in_memory(cfg, checkpoint_dir=tmp_path, control=StopAfter(15), writer=wb)
+    assert rb1.stop_reason == "interrupted"
+    assert 0 < rb1.t_final < cfg.t_end
+    n_before = wb.n_samples
+    rb2, _ = run_in_memory(cfg, checkpoint_dir=tmp_path, resume=True, writer=wb)
+    assert rb2.stop_reason == "t_end"
+    assert wb.n_samples == wa.n_samples and n_before <= wb.n_samples
+    assert_same(wa, wb)
+    assert (rb2.events, rb2.collisions, rb2.X, rb2.T1) == (ra.events, ra.collisions, ra.X, ra.T1)
+
+
+def test_resume_twice_and_block_size_independence(tmp_path, monkeypatch):
+    cfg = small_cfg(alpha=0.7, M=3.0)
+    ra, wa = run_in_memory(cfg)
+    monkeypatch.setattr(engine, "REPORT_SECONDS", 0.0)
+    monkeypatch.setattr(engine, "BLOCK_SECONDS", 1e-5)
+    monkeypatch.setattr(engine, "BUFFER_SAMPLES", 3)
+    wb = MemoryWriter()
+    r1, _ = run_in_memory(cfg, checkpoint_dir=tmp_path, control=StopAfter(10), writer=wb)
+    r2, _ = run_in_memory(cfg, checkpoint_dir=tmp_path, control=StopAfter(30), resume=True, writer=wb)
+    assert r1.stop_reason == r2.stop_reason == "interrupted"
+    r3, _ = run_in_memory(cfg, checkpoint_dir=tmp_path, resume=True, writer=wb)
+    assert r3.stop_reason == "t_end"
+    assert_same(wa, wb)
+
+
+def test_resume_refuses_other_config(tmp_path):
+    cfg = small_cfg(t_end=20.0)
+    run_in_memory(cfg, checkpoint_dir=tmp_path)
+    from piston_cli.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="different configuration"):
+        run_in_memory(small_cfg(t_end=20.0, alpha=0.5), checkpoint_dir=tmp_path, resume=True)
+
+
+def test_checkpoint_written_atomically(tmp_path):
+    cfg = small_cfg(t_end=30.0)
+    run_in_memory(cfg, checkpoint_dir=tmp_path)
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["run.ckpt.npz"]  # no temporary file left behind
+
+
+_CHILD = textwrap.dedent(
+    """
+    import sys
+    from pathlib import Path
+    from piston_cli.config import from_dict
+    from piston_cli.io.h5md import H5MDWriter
+    from piston_cli.md.engine import MD_OBSERVABLES, run_md, species_of
+    from piston_cli.runtime import RunControl
+    from piston_cli.sampling import sample_times
+    from piston_cli import config as C
+    import tomllib
+    cfg = C.from_dict(tomllib.loads(Path(sys.argv[1]).read_text()))
+    out, ckpt, resume = Path(sys.argv[2]), Path(sys.argv[3]), sys.argv[4] == "1"
+    w = H5MDWriter(out, observables=MD_OBSERVABLES, config_toml=C.to_toml(cfg), seed=cfg.seed,
+                   version="test", box=(cfg.Lx, cfg.Ly), species=species_of(cfg),
+                   snapshot_velocities=cfg.record.snapshot_velocities, flush_seconds=0.2,
+                   resume=resume)
+    print("started", flush=True)
+    r = run_md(cfg, sample_times(cfg.record, cfg.t_end), w, RunControl(checkpoint_every=0.2),
+               ckpt, resume=resume)
+    w.close("completed", r.stop_reason)
+    print("done", r.stop_reason, flush=True)
+    """
+)
+
+
+def _child(args, env):
+    return subprocess.Popen([sys.executable, "-c", _CHILD, *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+KILL_T_END = 4000.0
+
+
+def test_kill_9_leaves_readable_file_and_resumable_checkpoint(tmp_path):
+    pytest.importorskip("h5py")
+    from piston_cli import config as C
+    from piston_cli.io.h5md import read_run
+
+    cfg = from_dict(dict(N1=200, N2=200, alpha=1.0, M=50.0, Lx=60.0, Ly=30.0, T1=1.0, T2=1.0,
+                         t_end=KILL_T_END, seed=2, md={"sync_events": 20000},
+                         record={"dt": 1.0, "snapshots": [0.0, 100.0, KILL_T_END / 2]}))
+    toml = tmp_path / "cfg.toml"
+    toml.write_text(C.to_toml(cfg))
+    env = {**os.environ, "PYTHONPATH": os.getcwd()}
+    ref, ckpt_ref = tmp_path / "ref.h5", tmp_path / "ref.ckpt.npz"
+    out, ckpt = tmp_path / "run.h5", tmp_path / "run.ckpt.npz"
+
+    p = _child([str(toml), str(out), str(ckpt), "0"], env)
+    assert p.stdout.readline().strip() == "started"
+    # wait until a checkpoint beyond t = 0 exists and the file has been flushed with samples
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        time.sleep(0.3)
+        if ckpt.exists() and ckpt.stat().st_mtime > os.path.getmtime(toml) + 0.5:
+            break
+    time.sleep(0.5)
+    assert p.poll() is None, "the run ended before it could be killed"
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    data = read_run(out)  # readable after kill -9
+    assert data.status == "running"
+    n_killed = data.n_samples
+
+    p = _child([str(toml), str(out), str(ckpt), "1"], env)
+    o, e = p.communicate(timeout=300)
+    assert p.returncode == 0, e
+    p = _child([str(toml), str(ref), str(ckpt_ref), "0"], env)
+    o, e = p.communicate(timeout=300)
+    assert p.returncode == 0, e
+
+    a, b = read_run(ref), read_run(out)
+    assert n_killed < b.n_samples == a.n_samples
+    assert np.array_equal(a.time, b.time) and np.array_equal(a.step, b.step)
+    for k in a.obs:
+        assert np.array_equal(a.obs[k], b.obs[k]), k
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.snapshot_time, b.snapshot_time)

@@ -18,6 +18,7 @@ import numpy as np
 from piston_cli.analysis.collapse import first_collapse
 
 N_GRID = 400
+LINEAR_FRACTION = 0.3  # Gamma is fitted while |X - Lx/2| < 0.3 Lx/2
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,10 @@ def run_info(r, name: str, eta_collapse=0.5, wall_distance=None) -> RunInfo:
             from piston_cli.analysis.oscillations import extract_Gamma
 
             t0 = th.t0(c["Lx"], g, c["T1"])
-            t_to = col.time if col.time is not None else None
+            # the linear regime only: |xi| below LINEAR_FRACTION of Lx/2 (physics.md 6)
+            x = r.obs["piston/position"]
+            far = np.flatnonzero(np.abs(x - c["Lx"] / 2) > LINEAR_FRACTION * c["Lx"] / 2)
+            t_to = float(r.time[far[0]]) if far.size else None
             try:
                 smooth = 0.25 if r.attrs.get("model") == "md" else 0.0
                 Gamma_fit = extract_Gamma(r.time, r.obs["piston/position"], c["Lx"], t0,

@@ -78,7 +78,9 @@ def _fft_period(u: np.ndarray, y: np.ndarray) -> float:
     yg = yg - np.polyval(np.polyfit(ug, yg, 3), ug)
     spec = np.abs(np.fft.rfft(yg * np.hanning(len(yg))))
     freq = np.fft.rfftfreq(len(yg), ug[1] - ug[0])
-    k = 1 + int(np.argmax(spec[1:]))
+    # at least four periods in the window: slower "oscillations" are what is left of the drift
+    ok = freq >= 4.0 / (ug[-1] - ug[0])
+    k = int(np.flatnonzero(ok)[np.argmax(spec[ok])])
     return 1.0 / freq[k]
 
 

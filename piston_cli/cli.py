@@ -126,14 +126,29 @@ def theory(config, overrides, as_json):
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
 @click.option("--eta-collapse", type=click.FloatRange(0.0, 0.9069, min_open=True), default=0.5, show_default=True,
               help="A chamber counts as collapsed when its area fraction reaches this.")
-def compare(runs, output, as_json, eta_collapse):
+@click.option("--figure", "figure", type=click.Choice(["3", "5"]), help="The paper's comparison of fig. 3 (Gamma) or fig. 5 (MD vs ODE).")
+@click.option("--data", "data_dir", type=click.Path(file_okay=False), default="data", show_default=True,
+              help="With --figure: directory of the runs (reused when their configuration hash matches).")
+@click.option("--seeds", type=click.IntRange(min=1), help="With --figure: MD realizations [default: 8 for fig. 3, 1 for fig. 5].")
+def compare(runs, output, as_json, eta_collapse, figure, data_dir, seeds):
     """Deviations of RUNS[1:] from RUNS[0]: position, temperatures, collapse, Gamma."""
-    from piston_cli.analysis.compare import compare_runs, format_table
     from piston_cli.errors import GranpistonError
+
+    if figure is not None:
+        if runs:
+            raise click.UsageError("--figure takes no RUNS: it uses the scenes in --data")
+        from piston_cli.analysis import paper
+
+        log = lambda msg: click.echo(msg, err=True)
+        fn = paper.figure3 if figure == "3" else paper.figure5
+        d = fn(Path(data_dir), seeds or (8 if figure == "3" else 1), log)
+        click.echo(json.dumps(d, indent=2, allow_nan=False) if as_json else paper.format_figure(d))
+        return
+    from piston_cli.analysis.compare import compare_runs, format_table
     from piston_cli.io.h5md import read_run
 
     if len(runs) < 1:
-        raise click.UsageError("give at least one run (two or more to compare)")
+        raise click.UsageError("give at least one run (two or more to compare), or --figure 3|5")
     data = [read_run(p) for p in runs]
     try:
         result = compare_runs(data, list(runs), eta_collapse=eta_collapse)

@@ -115,3 +115,24 @@ def test_ode_from_md_state_and_compare_cli(tmp_path):
     r = CliRunner().invoke(main, ["run", str(cfg), "--set", "N1=50", "--from", str(tmp_path / "a.h5"),
                                   "--at", "1000", "-o", str(tmp_path / "c.h5")])
     assert r.exit_code != 0 and "N1 = 100 there but 50" in r.stderr
+
+
+def test_paper_comparisons_on_small_scenes(tmp_path):
+    """compare --figure 3/5 logic on shortened scenes: numbers present, runs reused the 2nd time."""
+    from piston_cli.analysis import paper
+
+    logs = []
+    d5 = paper.figure5(tmp_path, seeds=1, log=logs.append, overrides={"t_end": 2e4})
+    rows = {r["run"]: r for r in d5["runs"]}
+    assert set(rows) == {"md", "ode/ideal", "ode/enskog"}
+    for r in rows.values():  # N1 = 50 > N2 = 20 at equal T: the piston first moves right
+        assert r["first_motion"] == "right" and r["max_excursion"] > 0
+    assert "fig. 5" in paper.format_figure(d5)
+    n_runs = sum(m.startswith("run ") for m in logs)
+    assert n_runs == 3
+    logs.clear()
+    paper.figure5(tmp_path, seeds=1, log=logs.append, overrides={"t_end": 2e4})
+    assert sum(m.startswith("reuse ") for m in logs) == 3 and not any(m.startswith("run ") for m in logs)
+    d3 = paper.figure3(tmp_path, seeds=2, log=logs.append, overrides={"t_end": 3e5})
+    assert d3["Gamma_theory"] == pytest.approx(6.2205e-3, rel=1e-4)
+    assert len(d3["realizations"]) == 2 and "Gamma" in paper.format_figure(d3)

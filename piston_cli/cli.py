@@ -195,17 +195,11 @@ def plot(run_file, figure, data_dir, output, seeds):
         click.echo(str(p))
 
 
-def _register_optional():
-    """Ensemble commands live in their own module (sweep.py/stats.py hold the logic)."""
-    try:
-        from piston_cli.cli_ensembles import stats, sweep
-    except ImportError:  # pragma: no cover - module not present in a partial checkout
-        return
-    main.add_command(sweep)
-    main.add_command(stats)
+# The ensemble commands live in their own module (it imports only click at module level).
+from piston_cli.cli_ensembles import stats, sweep  # noqa: E402
 
-
-_register_optional()
+main.add_command(sweep)
+main.add_command(stats)
 
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -18,7 +18,6 @@ import numpy as np
 from piston_cli.analysis.collapse import first_collapse
 
 N_GRID = 400
-LINEAR_FRACTION = 0.3  # Gamma is fitted while |X - Lx/2| < 0.3 Lx/2
 
 
 @dataclass(frozen=True)
@@ -85,19 +84,11 @@ def run_info(r, name: str, eta_collapse=0.5, wall_distance=None) -> RunInfo:
         g = th.gamma_i(c["N1"], c["alpha"], c["Ly"], c.get("sigma", 1.0), c.get("m", 1.0))
         Gamma_th = th.Gamma(M, g, c["N1"])
         if Gamma_th < th.complex_pair_threshold():
-            from piston_cli.analysis.oscillations import extract_Gamma
+            from piston_cli.analysis.oscillations import fit_run
 
             t0 = th.t0(c["Lx"], g, c["T1"])
-            # the linear regime only: |xi| below LINEAR_FRACTION of Lx/2 (physics.md 6)
-            x = r.obs["piston/position"]
-            far = np.flatnonzero(np.abs(x - c["Lx"] / 2) > LINEAR_FRACTION * c["Lx"] / 2)
-            t_to = float(r.time[far[0]]) if far.size else None
-            try:
-                smooth = 0.25 if r.attrs.get("model") == "md" else 0.0
-                Gamma_fit = extract_Gamma(r.time, r.obs["piston/position"], c["Lx"], t0,
-                                          t_from=t0, t_to=t_to, smooth_periods=smooth).Gamma
-            except (ValueError, RuntimeError):
-                Gamma_fit = None
+            fit, *_ = fit_run(r.time, r.obs["piston/position"], c["Lx"], t0, noisy=r.attrs.get("model") == "md")
+            Gamma_fit = None if fit is None else fit.Gamma
     return RunInfo(
         name=name, model=str(r.attrs.get("model", "?")), closure=(c.get("ode", {}).get("closure") if c.get("model") == "ode" else None),
         status=str(r.attrs.get("status", "?")), t_last=float(r.time[-1]),

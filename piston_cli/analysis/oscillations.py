@@ -163,3 +163,32 @@ def extract_Gamma(
         maxima_u=um,
         iterations=it,
     )
+
+
+# The fit window on a recorded run (fig. 3, compare, compare --figure 3): from T_FROM (about 2 t0
+# for the fig. 1 scene: after the initial random phase) to the first time the running mean of
+# |xi| exceeds LINEAR_FRACTION * Lx/2 (the linear regime |xi| << Lx/2, physics.md 6).
+T_FROM = 3e3
+LINEAR_FRACTION = 0.2
+
+
+def linear_window_end(t, x, Lx, frac=LINEAR_FRACTION, t_min=1e3):
+    """First time after t_min at which the running mean of |x - Lx/2| exceeds frac * Lx/2."""
+    from scipy.ndimage import uniform_filter1d
+
+    t = np.asarray(t, float)
+    xs = uniform_filter1d(np.asarray(x, float), 25, mode="nearest")
+    bad = np.where((np.abs(xs - Lx / 2) > frac * Lx / 2) & (t > t_min))[0]
+    return float(t[bad[0]]) if len(bad) else float(t[-1])
+
+
+def fit_run(t, x, Lx, t0, noisy=True):
+    """(GammaFit or None, t_from, t_to, message) for a recorded trajectory (MD: noisy=True)."""
+    t = np.asarray(t, float)
+    t_from = min(T_FROM, 0.3 * t[-1])
+    t_to = linear_window_end(t, x, Lx)
+    try:
+        fit = extract_Gamma(t, x, Lx, t0, t_from=t_from, t_to=t_to, smooth_periods=0.25 if noisy else 0.0)
+        return fit, t_from, t_to, ""
+    except (ValueError, RuntimeError) as exc:
+        return None, t_from, t_to, str(exc)

@@ -31,33 +31,15 @@ from piston_cli import theory as th
 from piston_cli.config import config_hash
 from piston_cli.figures import common, scenes
 
-T_FROM = 3e3
 T_STAR = 1e5  # ~70 t0: the seed-1 piston is still within 2 sigma of the middle; its drift has begun
-LINEAR_FRACTION = 0.2  # fit window ends where the smoothed |xi| first exceeds this * Lx/2
-
-
-def linear_window_end(t, x, Lx, frac=LINEAR_FRACTION, t_min=1e3):
-    """First time after t_min at which the running mean of |x - Lx/2| exceeds frac * Lx/2."""
-    from scipy.ndimage import uniform_filter1d
-
-    xs = uniform_filter1d(np.asarray(x, float), 25, mode="nearest")
-    bad = np.where((np.abs(xs - Lx / 2) > frac * Lx / 2) & (t > t_min))[0]
-    return float(t[bad[0]]) if len(bad) else float(t[-1])
 
 
 def fit_run(d, cfg):
-    """(GammaFit or None, t_from, t_to, message) for one run."""
-    from piston_cli.analysis.oscillations import extract_Gamma
+    """(GammaFit or None, t_from, t_to, message) for one run: the shared fit of analysis."""
+    from piston_cli.analysis.oscillations import fit_run as fit
 
     g = th.gamma_i(cfg.N1, cfg.alpha, cfg.Ly, cfg.sigma, cfg.m)
-    t0 = th.t0(cfg.Lx, g, cfg.T1)
-    t, x = d.time, d.obs["piston/position"]
-    t_from = min(T_FROM, 0.3 * t[-1])
-    t_to = linear_window_end(t, x, cfg.Lx)
-    try:
-        return extract_Gamma(t, x, cfg.Lx, t0, t_from=t_from, t_to=t_to, smooth_periods=0.25), t_from, t_to, ""
-    except (ValueError, RuntimeError) as exc:
-        return None, t_from, t_to, str(exc)
+    return fit(d.time, d.obs["piston/position"], cfg.Lx, th.t0(cfg.Lx, g, cfg.T1))
 
 
 def linear_from_state(d, cfg, t_star):

@@ -3,7 +3,7 @@
 MD (solid, configs/fig5.toml) against the macroscopic model from the same initial state (the same
 file with model = "ode"; dotted: closure "ideal" = eqs. 1-3; dash-dotted: closure "enskog", the
 finite-density corrections the paper says improve the agreement). The piston first moves right,
-towards the low-pressure chamber, reverses (marked: the maximum of x) and then collapses the dense,
+towards the low-pressure chamber, reverses (marked: the maximum excursion, analysis.collapse.reversal) and then collapses the dense,
 high-pressure left chamber. Log time axis.
 """
 
@@ -17,28 +17,10 @@ from piston_cli.config import config_hash
 from piston_cli.figures import common, scenes
 
 
-def reversal(t, x):
-    """(t, x) at the maximum of x (the reversal of the first rightward motion)."""
-    from scipy.ndimage import uniform_filter1d
-
-    xs = uniform_filter1d(np.asarray(x, float), 9, mode="nearest")
-    i = int(np.argmax(xs))
-    return float(t[i]), float(x[i])
-
-
-def collapse_time(d, wall=3.0):
-    """Recorded collapse time (ODE) or the first time x < wall (MD); None if neither."""
-    ct = d.attrs.get("collapse_time")
-    if ct is not None:
-        return float(ct)
-    x = d.obs["piston/position"]
-    below = np.where(x < wall)[0]
-    return float(d.time[below[0]]) if len(below) else None
-
-
 def make(data_dir, out_dir, seeds: int = 1, log=print, overrides=None) -> list[Path]:
     import matplotlib.pyplot as plt
 
+    from piston_cli.analysis.collapse import first_collapse, reversal
     from piston_cli.io.h5md import read_run
 
     runs = [("fig5", "MD", dict(color="k", lw=1.1)),
@@ -53,8 +35,12 @@ def make(data_dir, out_dir, seeds: int = 1, log=print, overrides=None) -> list[P
             t, x = d.time, d.obs["piston/position"]
             sel = t > 0
             ax.plot(t[sel], x[sel], label=label, **kw)
-            tr, xr = reversal(t, x)
-            tcol = collapse_time(d)
+            rv = reversal(t, x, cfg.x0)
+            tcol = first_collapse(t, x, cfg.Lx, cfg.N1, cfg.N2, cfg.Ly, cfg.sigma).time
+            if rv is None:  # the piston never left x0 (a very short scene)
+                log(f"fig5: {name}: the piston did not move")
+                continue
+            tr, xr = rv["time_of_max"], cfg.x0 + (1 if rv["direction"] == "right" else -1) * rv["max_excursion"]
             ax.plot([tr], [xr], "o", color=kw["color"], ms=3.5, mfc="white", zorder=5)
             log(f"fig5: {name}: reversal at t = {tr:.4g} (x = {xr:.4g}); collapse "
                 + (f"at t = {tcol:.4g}" if tcol is not None else "not reached") + f"; final x = {x[-1]:.4g}")

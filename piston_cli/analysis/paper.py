@@ -81,7 +81,7 @@ def format_figure(d: dict) -> str:
             lines.append(f"    seed {r['seed']:>3}: Gamma = {f(r['Gamma_fit'])}  ({f(r['relative_difference'])})")
         return "\n".join(lines)
     lines = ["fig. 5: asymmetric scene N1 = 50, N2 = 20 (P1 > P2 at t = 0)",
-             f"  {'run':<11} {'first motion':>12} {'max excursion':>13} {'at t':>9} {'reversal t':>10} {'collapse':>8} {'t_collapse':>10}"]
+             f"  {'run':<11} {'first motion':>12} {'max excursion':>13} {'at t':>9} {'back at x0':>10} {'collapse':>8} {'t_collapse':>10}"]
     for r in d["runs"]:
         lines.append(f"  {r['run']:<11} {f(r['first_motion']):>12} {f(r['max_excursion']):>13} {f(r['time_of_max']):>9} "
                      f"{f(r['reversal_time']):>10} {f(r['collapse_side']):>8} {f(r['collapse_time']):>10}")

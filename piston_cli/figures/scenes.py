@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 from typing import Callable, Iterable, Mapping
 
+from piston_cli.errors import ConfigError
 from piston_cli.config import (RunConfig, apply_overrides, config_hash, from_dict,
                                parse_toml_text)
 
@@ -63,6 +64,9 @@ def scene_config(name: str, extra: Iterable[str] = (), overrides=None) -> RunCon
     """Resolved configuration of a scene: config file, scene overrides, ``extra``, ``overrides``."""
     fname, own = SCENES[name]
     path = CONFIG_DIR / fname
+    if not path.is_file():
+        raise ConfigError(f"scene config {path} not found: the figures need the configs/ of a granpiston checkout "
+                          "(install with 'pip install -e .' from the repository)")
     data = parse_toml_text(path.read_text(encoding="utf-8"), str(path))
     data = apply_overrides(data, list(own) + list(extra) + _as_list(overrides))
     rec = data.get("record", {})

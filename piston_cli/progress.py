@@ -49,8 +49,8 @@ class ProgressBar:
         filled = int(round(frac * width))
         bar = "#" * filled + "-" * (width - filled)
         extra = ""
-        if "collisions_per_s" in info:
-            extra = f"  {info['collisions_per_s'] / 1e6:6.2f} M coll/s"
+        if "collisions_per_second" in info:
+            extra = f"  {info['collisions_per_second'] / 1e6:5.2f} M coll/s  {info.get('collisions', 0):,} coll"
         elif "nfev" in info:
             extra = f"  {info['nfev']} rhs evals"
         line = (

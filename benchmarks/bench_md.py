@@ -142,8 +142,10 @@ def bench_fig1(repeat, x0=50.0):
     return min(out)
 
 
-def bench_large(repeat, N=1_000_000, eta=0.5):
-    cfg = scene(N, eta, 1.0, 0.5)
+def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0):
+    """N = 1e6: memory and cost per collision (the O(N) setup and the rebuilds at the sync points,
+    every md.sync_events = 2**20 events, are included: about 20 % here)."""
+    cfg = scene(N, eta, 1.0, t_end)
     rate, res = bench_rate("large", cfg, repeat)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"large    peak RSS {rss:.0f} MB")

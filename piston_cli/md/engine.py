@@ -132,6 +132,13 @@ def _grid(cfg: RunConfig, side: int, X: float, cap: int) -> tuple[int, int, floa
         w *= 1.05 * math.sqrt(nx * ny / cap)
 
 
+def _aligned_zeros(n: int) -> np.ndarray:
+    """float64 zeros whose first element sits on a 64-byte boundary (cache-line aligned)."""
+    raw = np.zeros(n + 8)
+    off = (-raw.ctypes.data % 64) // 8
+    return raw[off:off + n]
+
+
 class _Engine:
     """The arrays of one run and the operations on them (thin wrappers around the kernels)."""
 
@@ -146,8 +153,7 @@ class _Engine:
         self.et = np.full(N + 1, np.inf)
         self.EI = np.zeros((N + 1, K.NE), np.int64)
         self.head = np.full((2, self.cell_cap), -1, np.int64)
-        self.hk = np.zeros(N + 1)
-        self.hid = np.zeros(N + 1, np.int64)
+        self.hh = _aligned_zeros(2 * (N + 1 + K.HOFF) + 8)
         self.hpos = np.zeros(N + 1, np.int64)
         P = np.zeros(K.NP)
         P[K.P_SIGMA] = cfg.sigma
@@ -224,7 +230,7 @@ class _Engine:
     def rebuild(self) -> None:
         self.set_grids()
         K.sort_by_cell(self.D, self.G, self.perm, self.P, self.Q)
-        K.rebuild(self.D, self.G, self.et, self.EI, self.head, self.hk, self.hid, self.hpos,
+        K.rebuild(self.D, self.G, self.et, self.EI, self.head, self.hh, self.hpos,
                   self.P, self.Q, self.S, self.I)
         self.I[K.I_SYNC_N0] = self.I[K.I_EVENTS]
 
@@ -232,7 +238,7 @@ class _Engine:
         K.advance_all(self.D, self.P, self.Q, self.S)
 
     def run_block(self, times, snaps, budget: int) -> int:
-        return int(K.run_block(self.D, self.G, self.et, self.EI, self.head, self.hk, self.hid, self.hpos,
+        return int(K.run_block(self.D, self.G, self.et, self.EI, self.head, self.hh, self.hpos,
                                self.P, self.Q, self.S, self.I, times, snaps, self.outt, self.out,
                                self.outi, budget))
 

@@ -4,14 +4,14 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
 
 * State is plain arrays. Per disk, one 64-byte row of floats ``D[i, :]`` (position, velocity,
   local time, cell-list link, time of last collision, cached best collision time) and one of
-  ints ``G[i, :]`` (side, collision counter, cell, back link, cached partner and its counter).
+  ints ``G[i, :]`` (side, collision counter, cell, cached partner and its counter).
   Positions are stored at the disk's local time ``D[i, TL]`` and advanced lazily.
 * One event per particle (index N is the piston), in an indexed 4-ary heap keyed on the event
   time ``et``: a particle's event is updated in place, there are no stale heap entries. An event
   with a partner stores the partner's collision counter; if the counter changed by the time the
   event is reached the event is stale and the particle is simply re-predicted.
 * Cell lists, one grid per chamber sized to that chamber's density (re-chosen at every sync
-  point, when the disks are also renumbered in cell order for memory locality), doubly linked,
+  point, when the disks are also renumbered in cell order for memory locality), singly linked,
   x-major cells so a column of cells is a contiguous index range, with cell-crossing events.
   Each disk caches its best disk-disk candidate, so a cell crossing scans only the newly
   adjacent cells (unless that candidate went stale).
@@ -48,7 +48,7 @@ INF = math.inf
 RX, RY, VX, VY, TL, LNK, TLAST, CT = 0, 1, 2, 3, 4, 5, 6, 7
 ND = 8
 # ---- per-disk int columns G[i, :]
-SIDE, CNT, CELL, PRV, CP, CC = 0, 1, 2, 3, 4, 5
+SIDE, CNT, CELL, CP, CC = 0, 1, 2, 4, 5  # column 3 spare
 NG = 8
 # ---- event columns EI[k, :] (k = 0..N, N is the piston); the time is et[k]
 ETYPE, EPART, ECNT = 0, 1, 2
@@ -99,39 +99,47 @@ TRATIO_CHECK_EVENTS = 1024
 
 
 # ============================================================================ heap (indexed)
-# A 4-ary min-heap: hk[k], hid[k] are the key (event time) and particle of slot k, hpos[idx]
-# the slot of particle idx; the children of slot k are 4k+1..4k+4. Keys are kept in the heap
-# itself so that a sift reads contiguous memory (the 4 children share a cache line), and the
-# 4-ary tree halves the depth of a binary one.
+# A 4-ary min-heap of (event time, particle) pairs interleaved in one float array ``hh``: slot k
+# (root 0, children 4k+1..4k+4) has its key at hh[2 (k + HOFF)] and its particle (an index stored
+# as a float, exact below 2**53) at hh[2 (k + HOFF) + 1]; hpos[idx] is the slot of particle idx.
+# With HOFF = 3 the four children of a slot fill one 64-byte-aligned block (the engine aligns
+# hh), so one sift level reads one cache line.
+HOFF = 3
+
+
 @njit(cache=True, inline="always", error_model="numpy")
-def _sift_up(k, t, idx, hk, hid, hpos):
+def _sift_up(k, t, idx, hh, hpos):
     while k > 0:
         p = (k - 1) >> 2
-        tp = hk[p]
+        pp = 2 * (p + HOFF)
+        tp = hh[pp]
         if tp <= t:
             break
-        pid = hid[p]
-        hk[k] = tp
-        hid[k] = pid
-        hpos[pid] = k
+        pid = hh[pp + 1]
+        pk = 2 * (k + HOFF)
+        hh[pk] = tp
+        hh[pk + 1] = pid
+        hpos[int(pid)] = k
         k = p
-    hk[k] = t
-    hid[k] = idx
+    pk = 2 * (k + HOFF)
+    hh[pk] = t
+    hh[pk + 1] = idx
     hpos[idx] = k
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _sift_down(k, t, idx, n, hk, hid, hpos):
+def _sift_down(k, t, idx, n, hh, hpos):
     while True:
         c = 4 * k + 1
         if c >= n:
             break
+        pc = 2 * (c + HOFF)
         m = c
-        tm = hk[c]
+        tm = hh[pc]
         if c + 3 < n:
-            t1 = hk[c + 1]
-            t2 = hk[c + 2]
-            t3 = hk[c + 3]
+            t1 = hh[pc + 2]
+            t2 = hh[pc + 4]
+            t3 = hh[pc + 6]
             if t1 < tm:
                 m = c + 1
                 tm = t1
@@ -143,48 +151,54 @@ def _sift_down(k, t, idx, n, hk, hid, hpos):
                 tm = t3
         else:
             for c2 in range(c + 1, n):
-                if hk[c2] < tm:
+                t2 = hh[2 * (c2 + HOFF)]
+                if t2 < tm:
                     m = c2
-                    tm = hk[c2]
+                    tm = t2
         if tm >= t:
             break
-        mid = hid[m]
-        hk[k] = tm
-        hid[k] = mid
-        hpos[mid] = k
+        mid = hh[2 * (m + HOFF) + 1]
+        pk = 2 * (k + HOFF)
+        hh[pk] = tm
+        hh[pk + 1] = mid
+        hpos[int(mid)] = k
         k = m
-    hk[k] = t
-    hid[k] = idx
+    pk = 2 * (k + HOFF)
+    hh[pk] = t
+    hh[pk + 1] = idx
     hpos[idx] = k
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def heap_update(idx, hk, hid, hpos, et):
+def heap_update(idx, hh, hpos, et):
     """Restore the heap after et[idx] changed (either direction)."""
     k = hpos[idx]
     t = et[idx]
-    if k > 0 and hk[(k - 1) >> 2] > t:
-        _sift_up(k, t, idx, hk, hid, hpos)
+    n = hpos.shape[0]
+    if k > 0 and hh[2 * (((k - 1) >> 2) + HOFF)] > t:
+        _sift_up(k, t, idx, hh, hpos)
     else:
-        _sift_down(k, t, idx, hk.shape[0], hk, hid, hpos)
+        _sift_down(k, t, idx, n, hh, hpos)
 
 
 @njit(cache=True, error_model="numpy")
-def heap_build(hk, hid, hpos, et):
-    n = hk.shape[0]
+def heap_build(hh, hpos, et):
+    n = hpos.shape[0]
     for k in range(n):
-        hk[k] = et[k]
-        hid[k] = k
+        hh[2 * (k + HOFF)] = et[k]
+        hh[2 * (k + HOFF) + 1] = k
         hpos[k] = k
     for k in range((n - 2) // 4, -1, -1):
-        _sift_down(k, hk[k], hid[k], n, hk, hid, hpos)
+        pk = 2 * (k + HOFF)
+        _sift_down(k, hh[pk], int(hh[pk + 1]), n, hh, hpos)
 
 
 # ============================================================================ cells
 # Each chamber (side s) has its own grid over the whole box, sized to that chamber's density:
 # nx = Q[Q_NX + s], ny = Q[Q_NY + s] cells of P[P_WX + s] x P[P_WY + s], x-major (c = cx*ny + cy,
-# so a column is a contiguous range), doubly linked lists head[s, c] -> D[i, LNK] (next) and
-# G[i, PRV]. A scan therefore only meets disks of its own side.
+# so a column is a contiguous range), singly linked lists head[s, c] -> D[i, LNK] -> ... (-1
+# ends; a cell holds ~1 disk, so removal walks to the predecessor). A scan only meets disks of
+# its own side.
 @njit(cache=True, inline="always", error_model="numpy")
 def _cell_index(x, y, s, P, Q):
     nx = Q[Q_NX + s]
@@ -199,25 +213,27 @@ def _cell_index(x, y, s, P, Q):
 @njit(cache=True, inline="always", error_model="numpy")
 def _cell_insert(i, c, D, G, head):
     s = G[i, SIDE]
-    h = head[s, c]
-    D[i, LNK] = h
-    G[i, PRV] = -1
-    if h >= 0:
-        G[h, PRV] = i
+    D[i, LNK] = head[s, c]
     head[s, c] = i
     G[i, CELL] = c
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _cell_remove(i, D, G, head):
-    p = G[i, PRV]
+    # singly linked: walk the (short, ~1 disk) list to i's predecessor
+    s = G[i, SIDE]
+    c = G[i, CELL]
+    j = head[s, c]
     n = int(D[i, LNK])
-    if p >= 0:
-        D[p, LNK] = n
-    else:
-        head[G[i, SIDE], G[i, CELL]] = n
-    if n >= 0:
-        G[n, PRV] = p
+    if j == i:
+        head[s, c] = n
+        return
+    while j >= 0:
+        k = int(D[j, LNK])
+        if k == i:
+            D[j, LNK] = n
+            return
+        j = k
 
 
 # ============================================================================ predictions
@@ -536,12 +552,13 @@ def sort_by_cell(D, G, perm, P, Q):
 
 
 @njit(cache=True, error_model="numpy")
-def rebuild(D, G, et, EI, head, hk, hid, hpos, P, Q, S, I):
+def rebuild(D, G, et, EI, head, hh, hpos, P, Q, S, I):
     """Rebuild cells, energies and all events from the disks' positions (all at S_T)."""
     N = Q[Q_N]
     m = P[P_M]
     t = S[S_T]
-    head[:] = -1
+    for s in range(2):
+        head[s, : Q[Q_NX + s] * Q[Q_NY + s]] = -1
     ke1 = 0.0
     ke2 = 0.0
     for i in range(N):
@@ -560,7 +577,7 @@ def rebuild(D, G, et, EI, head, hk, hid, hpos, P, Q, S, I):
     S[S_XZ] = _piston_at(t, S, P)[0]
     _set_zone(S, P, Q, I)
     piston_full(t, D, G, et, EI, head, P, Q, S, I)
-    heap_build(hk, hid, hpos, et)
+    heap_build(hh, hpos, et)
 
 
 @njit(cache=True, error_model="numpy")
@@ -730,7 +747,7 @@ def _cross_cell(i, D, G, EI, head, Q, I):
 
 # ============================================================================ the block loop
 @njit(cache=True, error_model="numpy")
-def run_block(D, G, et, EI, head, hk, hid, hpos, P, Q, S, I, times, snaps, outt, out, outi,
+def run_block(D, G, et, EI, head, hh, hpos, P, Q, S, I, times, snaps, outt, out, outi,
               budget):
     """Run events until a block boundary; return a status code (ST_*).
 
@@ -754,8 +771,8 @@ def run_block(D, G, et, EI, head, hk, hid, hpos, P, Q, S, I, times, snaps, outt,
     n_done = 0
     while True:
         tbase = S[S_TBASE]
-        top = hid[0]
-        te = hk[0]
+        top = int(hh[2 * HOFF + 1])
+        te = hh[2 * HOFF]
         if I[I_ISNAP] < nsnap:
             tsn = snaps[I[I_ISNAP]] - tbase
             if tsn <= te and (I[I_ISAMPLE] >= ntimes or tsn <= times[I[I_ISAMPLE]] - tbase):
@@ -845,7 +862,7 @@ def run_block(D, G, et, EI, head, hk, hid, hpos, P, Q, S, I, times, snaps, outt,
             if idx < 0:
                 continue
             predict(idx, te, scan1 if k == 0 else -1, D, G, et, EI, head, P, Q, S)
-            heap_update(idx, hk, hid, hpos, et)
+            heap_update(idx, hh, hpos, et)
             if not fixed and not rescan_piston:
                 if _piston_check(idx, te, D, G, et, EI, P, Q, S, I):
                     piston_moved = True
@@ -853,7 +870,7 @@ def run_block(D, G, et, EI, head, hk, hid, hpos, P, Q, S, I, times, snaps, outt,
             piston_full(te, D, G, et, EI, head, P, Q, S, I)
             piston_moved = True
         if piston_moved and not fixed:
-            heap_update(N, hk, hid, hpos, et)
+            heap_update(N, hh, hpos, et)
         I[I_EVENTS] += 1
         n_done += 1
 

@@ -58,7 +58,7 @@ class MdConfig:
 
     tc: float = 1e-4  # TC model time (Luding & McNamara 1998); 0 disables it
     sync_events: int = 1 << 20  # events between deterministic synchronisation points
-    stall_events: int = 20_000_000  # events without time advancing that count as a stall
+    stall_events: int = 2_000_000  # window of the stall test (time not advancing, or rate explosion)
 
 
 @dataclass(frozen=True)
@@ -147,7 +147,7 @@ _TABLES = {
     "md": {
         "tc": ("float", False, 1e-4),
         "sync_events": ("int", False, 1 << 20),
-        "stall_events": ("int", False, 20_000_000),
+        "stall_events": ("int", False, 2_000_000),
     },
     "stop": {
         "wall_distance": ("float", False, None),

@@ -34,13 +34,20 @@ def run_checked(d, n_snap=10, energy_tol=1e-10):
     return cfg, res, w
 
 
-@pytest.mark.parametrize("pop", POPULATIONS, ids=lambda p: f"{p[0]}/{p[1]}" + ("+P2" if p[2] else ""))
-@pytest.mark.parametrize("M", MASSES, ids=str)
-@pytest.mark.parametrize("alpha", ALPHAS, ids=str)
+# Every combination but a reservoir against a fixed piston, which the configuration rejects
+# (tests/test_config.py checks that).
+MATRIX = [
+    pytest.param(alpha, M, pop, id=f"{alpha}-{M}-{pop[0]}/{pop[1]}" + ("+P2" if pop[2] else ""))
+    for alpha in ALPHAS
+    for M in MASSES
+    for pop in POPULATIONS
+    if not (pop[2] is not None and M == "inf")
+]
+
+
+@pytest.mark.parametrize("alpha, M, pop", MATRIX)
 def test_matrix(alpha, M, pop):
     N1, N2, P2 = pop
-    if P2 is not None and M == "inf":
-        pytest.skip("a reservoir needs a finite piston mass (config rejects it)")
     d = dict(N1=N1, N2=N2, alpha=alpha, M=M, Lx=30.0, Ly=12.0, T1=1.0, T2=1.0, t_end=200.0)
     if P2 is not None:
         d["P2"] = P2 / d["Ly"]
@@ -124,3 +131,24 @@ def test_max_events_and_temperature_ratio_stops():
     T1, T2 = w["left/temperature"][-1], w["right/temperature"][-1]
     assert min(T1, T2) / max(T1, T2) < 0.6
     assert np.all(np.diff(w.time) > 0)
+
+
+def test_packing_jammed_against_a_reservoir_is_a_clean_stall():
+    """A cold packing squeezed by the constant force P2 Ly: the event rate grows without bound
+    while time still advances; the rate test (1000 x the initial collision rate) ends it."""
+    from piston_cli.md import engine
+
+    cfg = from_dict(dict(N1=100, N2=0, P2=0.04, alpha=0.99, M=2000.0, Lx=100.0, Ly=50.0, T1=1.0,
+                         T2=1.0, t_end=1e5, md={"stall_events": 200_000}, record={"dt": 10.0}))
+    res, w = run_in_memory(cfg)
+    assert res.stop_reason == "stall" and res.stall
+    assert 1e3 < res.t_final < 1e4  # the collapse is over by t ~ 3.6e3
+    assert res.X < 3.0  # a close-packed layer of 100 disks in a 50-high box
+    assert energy_drift(cfg, w) < 1e-10
+    for name in w.values:
+        assert np.all(np.isfinite(w[name])), name
+    # the gas phase is nowhere near the limit: most events come in the final squeeze
+    t, ev = w.time, w["events"]
+    assert ev[np.searchsorted(t, 0.5 * res.t_final)] < 0.25 * res.events
+    assert engine.stall_window(cfg) == pytest.approx(
+        200_000 / (100 * engine.STALL_RATE_FACTOR * 2 * 0.04 * (1 - 7 * 0.04 * math.pi / 64) / (1 - 0.04 * math.pi / 4) ** 2 * math.sqrt(math.pi)))

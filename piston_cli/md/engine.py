@@ -17,7 +17,8 @@ resumed run is bit for bit the uninterrupted one.
 Stops (``MdResult.stop_reason``): "t_end"; "wall_distance", "temperature_ratio" (cfg.stop, checked
 at every sample and, respectively, every piston event and every 1024 events); "max_events";
 "stall" (``cfg.md.stall_events`` events during which the simulated time advanced by less than
-``STALL_REL * max(1, t)``: inelastic collapse or a jam); "interrupted". A stop other than t_end
+``STALL_REL * max(1, t)``, or by less than :func:`stall_window`: an event rate STALL_RATE_FACTOR
+times the initial collision rate; inelastic collapse or a jam); "interrupted". A stop other than t_end
 and interrupted appends one last sample at the stop time.
 
 Observables (physics.md 2): see :data:`MD_OBSERVABLES`. ``left/force`` is the impulse the left gas
@@ -74,6 +75,33 @@ _INT_COLS = {"events": K.OI_EVENTS, "collisions": K.OI_COLL, "tc_collisions": K.
 
 #: stall: simulated time advanced by less than this times max(1, t) over md.stall_events events
 STALL_REL = 1e-9
+#: stall: the event rate per disk exceeds this many times the initial collision frequency
+STALL_RATE_FACTOR = 1e3
+
+
+def stall_window(cfg: RunConfig) -> float:
+    """Shortest time md.stall_events events may take before the run counts as stalled.
+
+    A cooling gas only slows down: its collision frequency per disk never exceeds the initial
+    Enskog value nu0 = 2 n sigma g(eta) sqrt(pi T / m) (2D hard disks, Henderson's g) of its
+    densest, hottest chamber by much. A packing squeezed by the piston (a jam against the P2
+    reservoir, an inelastic collapse held off by the TC model) has an event rate that grows
+    without bound as it cools. So md.stall_events events in less time than
+    stall_events / (N * STALL_RATE_FACTOR * nu0) are a stall: the run ends cleanly, says so.
+    """
+    nu0 = 0.0
+    for N, T, length in ((cfg.N1, cfg.T1, cfg.x0), (cfg.N2, cfg.T2, cfg.Lx - cfg.x0)):
+        if N > 0:
+            n = N / (length * cfg.Ly)
+            eta = n * math.pi * cfg.sigma**2 / 4.0
+            g = (1.0 - 7.0 * eta / 16.0) / (1.0 - eta) ** 2
+            nu0 = max(nu0, 2.0 * n * cfg.sigma * g * math.sqrt(math.pi * T / cfg.m))
+    N = cfg.N1 + cfg.N2
+    if N == 0 or nu0 == 0.0:
+        return 0.0
+    return cfg.md.stall_events / (N * STALL_RATE_FACTOR * nu0)
+
+
 #: mean number of disks per cell aimed at (cells are never smaller than sigma)
 CELL_OCCUPANCY = 0.7
 #: each chamber may have at least this many cells (more cells cost 8 bytes each, nothing else)
@@ -167,6 +195,7 @@ class _Engine:
         P[K.P_ACC] = 0.0 if cfg.fixed_piston else -F2 / cfg.M
         P[K.P_F2] = F2
         P[K.P_STALL_REL] = STALL_REL
+        P[K.P_STALL_DT] = stall_window(cfg)
         P[K.P_WALL_DIST] = cfg.stop.wall_distance if cfg.stop.wall_distance is not None else -1.0
         P[K.P_TRATIO] = cfg.stop.temperature_ratio if cfg.stop.temperature_ratio is not None else -1.0
         Q = np.zeros(K.NQ, np.int64)
@@ -411,7 +440,8 @@ def _finish(eng: _Engine, status: int, writer, checkpoint_path: Path, wall0: flo
                          stall_events=int(eng.cfg.md.stall_events),
                          stall_note="event rate exploded (inelastic collapse or jam): "
                                     f"{eng.cfg.md.stall_events} events advanced time by less than "
-                                    f"{STALL_REL:g} * max(1, t)")
+                                    f"max({STALL_REL:g} * max(1, t), {stall_window(eng.cfg):.3g}) "
+                                    f"(= {STALL_RATE_FACTOR:g} x the initial collision rate)")
     _attrs(eng, writer, reason)
     writer.flush()
     eng.advance_all()

@@ -68,6 +68,7 @@ EV_ZONE = 8  # (piston event) piston leaves its zone
 P_SIGMA, P_M, P_MP, P_ALPHA, P_TC, P_LX, P_LY, P_ACC = 0, 1, 2, 3, 4, 5, 6, 7
 P_ZONE, P_STALL_REL, P_WALL_DIST, P_TRATIO, P_F2 = 8, 9, 10, 11, 12
 P_WX, P_WY = 13, 15  # 13, 14 and 15, 16
+P_STALL_DT = 17  # a window of stall_events events shorter than this is a stall (rate explosion)
 NP = 18
 # ---- int parameters Q (cell counts per side s: Q[Q_NX + s], Q[Q_NY + s])
 Q_N, Q_N1, Q_N2, Q_FIXED, Q_STALL_EVENTS, Q_SYNC_EVENTS, Q_MAX_EVENTS = range(7)
@@ -887,7 +888,7 @@ def run_block(D, G, et, EI, head, hh, hpos, P, Q, S, I, times, snaps, outt, out,
                 return st
         if I[I_EVENTS] - I[I_STALL_N0] >= stall_events:
             tnow = tbase + te
-            if tnow - S[S_STALL_T0] <= P[P_STALL_REL] * max(1.0, abs(tnow)):
+            if tnow - S[S_STALL_T0] <= max(P[P_STALL_REL] * max(1.0, abs(tnow)), P[P_STALL_DT]):
                 S[S_TSTOP] = tnow
                 return ST_STALL
             I[I_STALL_N0] = I[I_EVENTS]

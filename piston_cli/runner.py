@@ -23,23 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
-from piston_cli import __version__
+from piston_cli import __version__, observables
 from piston_cli.config import RunConfig, to_toml
 from piston_cli.errors import ConfigError, GranpistonError, OutputError, RunInterrupted
 from piston_cli.runtime import RunControl
 from piston_cli.sampling import sample_times
 
-ODE_OBSERVABLES = {
-    "piston/position": np.float64,
-    "piston/velocity": np.float64,
-    "left/temperature": np.float64,
-    "right/temperature": np.float64,
-    "left/force": np.float64,
-    "right/force": np.float64,
-    "energy/kinetic": np.float64,
-    "energy/piston": np.float64,
-    "energy/dissipated": np.float64,
-}
+ODE_OBSERVABLES = observables.ODE
 
 # Stop reasons that end a run normally (status "completed").
 COMPLETED_REASONS = {"t_end", "collapse", "wall_distance", "temperature_ratio", "max_events", "stall"}
@@ -201,13 +191,13 @@ def run(
     if cfg.model == "md":
         from piston_cli.md import engine as md_engine
 
-        observables = md_engine.MD_OBSERVABLES
+        obs_spec = md_engine.MD_OBSERVABLES
         prepared = None if resume else md_engine.prepare(cfg)
         species = md_engine.species_of(cfg)
     else:
         from piston_cli import ode as ode_engine
 
-        observables = ODE_OBSERVABLES
+        obs_spec = ODE_OBSERVABLES
         prepared, species = None, None
 
     from piston_cli.io.h5md import H5MDWriter
@@ -229,7 +219,7 @@ def run(
     try:
         writer = H5MDWriter(
             out,
-            observables=observables,
+            observables=obs_spec,
             config_toml=config_toml,
             seed=cfg.seed,
             version=__version__,

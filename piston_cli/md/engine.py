@@ -40,26 +40,14 @@ from pathlib import Path
 import numpy as np
 
 from piston_cli import config as _config
+from piston_cli import observables
 from piston_cli.config import RunConfig
 from piston_cli.errors import ConfigError
 from piston_cli.md import kernel as K
 from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint
 from piston_cli.md.state import MdState, initial_state, species  # noqa: F401 (re-exported)
 
-MD_OBSERVABLES = {
-    "piston/position": np.float64,
-    "piston/velocity": np.float64,
-    "left/temperature": np.float64,
-    "right/temperature": np.float64,
-    "left/force": np.float64,
-    "right/force": np.float64,
-    "energy/kinetic": np.float64,
-    "energy/piston": np.float64,
-    "energy/dissipated": np.float64,
-    "collisions": np.int64,
-    "events": np.int64,
-    "tc_collisions": np.int64,
-}
+MD_OBSERVABLES = observables.MD
 _FLOAT_COLS = {
     "piston/position": K.O_X,
     "piston/velocity": K.O_V,

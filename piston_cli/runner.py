@@ -228,6 +228,7 @@ def run(
             snapshot_velocities=cfg.record.snapshot_velocities,
             flush_seconds=flush_seconds,
             resume=resume,
+            expected_samples=len(times),
         )
     except OSError as exc:
         raise OutputError(f"{out}: cannot write ({exc.strerror or exc})") from None

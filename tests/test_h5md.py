@@ -526,3 +526,25 @@ def test_kill_9_leaves_a_readable_file(tmp_path):
         assert np.all(np.diff(run.time) > 0)
         np.testing.assert_array_equal(run.step, np.arange(run.n_samples))
         assert run.positions.shape[0] >= f_reported and run.positions.shape[1:] == (50, 2)
+
+
+def test_short_runs_get_small_chunks(tmp_path):
+    """A run known to be short is chunked to its length (files of a big sweep stay small)."""
+    from piston_cli.io.h5md import H5MDWriter, read_run
+
+    obs = {"piston/position": np.float64, "left/temperature": np.float64}
+    sizes = {}
+    for expected in (None, 100):
+        path = tmp_path / f"run-{expected}.h5"
+        with H5MDWriter(path, observables=obs, config_toml="N1 = 1\n", seed=0, version="0",
+                        expected_samples=expected) as w:
+            t = np.arange(100.0)
+            w.append(t, {"piston/position": t, "left/temperature": 2 * t})
+            w.close("completed", "t_end")
+        with h5py.File(path, "r") as f:
+            rows = f["observables/piston/position/value"].chunks[0]
+        assert rows == (8192 if expected is None else 100)
+        d = read_run(path)
+        assert np.array_equal(d.obs["left/temperature"], 2 * np.arange(100.0))
+        sizes[expected] = path.stat().st_size
+    assert sizes[100] < sizes[None] / 4

@@ -105,9 +105,15 @@ def _obs_dtype(dt: Any) -> tuple[np.dtype, tuple[int, ...]]:
     return d, ()
 
 
-def _create_series(group: h5py.Group, name: str, dtype: np.dtype, shape: tuple[int, ...]) -> h5py.Dataset:
+#: most samples per chunk of an observable; fewer when the run is known to be short
+_MAX_CHUNK_ROWS = 8192
+_MIN_CHUNK_ROWS = 64
+
+
+def _create_series(group: h5py.Group, name: str, dtype: np.dtype, shape: tuple[int, ...],
+                   max_rows: int = _MAX_CHUNK_ROWS) -> h5py.Dataset:
     row_bytes = int(dtype.itemsize * int(np.prod(shape, dtype=np.int64)))
-    rows = _chunk_rows(row_bytes, 8192)
+    rows = _chunk_rows(row_bytes, max_rows)
     return group.create_dataset(
         name,
         shape=(0, *shape),
@@ -338,8 +344,13 @@ class H5MDWriter:
         snapshot_velocities: bool = False,
         flush_seconds: float = 30.0,
         resume: bool = False,
+        expected_samples: int | None = None,
         _write_log: list | None = None,
     ) -> None:
+        # A short run gets chunks sized to it: a 700-sample run otherwise takes 64 KiB per
+        # observable (about 1 MiB per file), which adds up over a sweep of thousands of runs.
+        self._max_rows = _MAX_CHUNK_ROWS if not expected_samples else int(
+            min(_MAX_CHUNK_ROWS, max(_MIN_CHUNK_ROWS, expected_samples)))
         self.path = Path(path)
         self._write_log = _write_log  # tests only: records every physical write
         self._fo: _CommitFile | None = None
@@ -399,13 +410,13 @@ class H5MDWriter:
         for name, (dtype, shape) in self._specs.items():
             g = obs_root.create_group(name)
             if first is None:
-                _create_series(g, "step", np.dtype(np.int64), ())
-                _create_series(g, "time", np.dtype(np.float64), ())
+                _create_series(g, "step", np.dtype(np.int64), (), self._max_rows)
+                _create_series(g, "time", np.dtype(np.float64), (), self._max_rows)
                 first = g
             else:
                 g["step"] = first["step"]  # hard links: one shared sampling grid
                 g["time"] = first["time"]
-            self._values[name] = _create_series(g, "value", dtype, shape)
+            self._values[name] = _create_series(g, "value", dtype, shape, self._max_rows)
         self._step = first["step"]
         self._time = first["time"]
 

@@ -109,13 +109,18 @@ class RunSummary:
     collapse_time: float | None = None
     collapse_side: str | None = None
     resumed: bool = False
+    compiled: int = 0  # numba kernels compiled by this run (a cold cache), 0 when all were cached
 
     def text(self) -> str:
         parts = [f"{self.model.upper()} run {self.status} ({self.stop_reason}) at t = {self.t_final:.6g}"]
         if self.events is not None:
-            rate = self.collisions / self.wall_seconds if self.wall_seconds > 0 else math.inf
-            parts.append(f"{self.events:,} events, {self.collisions:,} collisions ({rate / 1e6:.2f} M/s)")
-        parts.append(f"wall {self.wall_seconds:.2f} s")
+            if self.compiled:  # the wall time is mostly compilation: a rate would mislead
+                parts.append(f"{self.events:,} events, {self.collisions:,} collisions")
+            else:
+                rate = self.collisions / self.wall_seconds if self.wall_seconds > 0 else math.inf
+                parts.append(f"{self.events:,} events, {self.collisions:,} collisions ({rate / 1e6:.2f} M/s)")
+        parts.append(f"wall {self.wall_seconds:.2f} s"
+                     + (" (including the one-off numba compilation; cached for the next runs)" if self.compiled else ""))
         parts.append(f"final X = {self.X:.6g}, T1 = {self.T1:.6g}, T2 = {self.T2:.6g}")
         if self.collapse_time is not None:
             parts.append(f"collapse of the {self.collapse_side} chamber at t = {self.collapse_time:.6g}")
@@ -267,6 +272,7 @@ def run(
         collapse_time=getattr(result, "collapse_time", None),
         collapse_side=getattr(result, "collapse_side", None),
         resumed=resume,
+        compiled=_numba_compiled() if cfg.model == "md" else 0,
     )
     if status == "interrupted":
         exc = RunInterrupted(
@@ -276,6 +282,14 @@ def run(
         exc.exit_code = 143 if control.stop_signal == "SIGTERM" else 130
         raise exc
     return summary
+
+
+def _numba_compiled() -> int:
+    """How many MD kernel signatures this process compiled (cache misses), not loaded."""
+    from piston_cli.md import kernel
+
+    disp = [v for v in vars(kernel).values() if hasattr(v, "stats") and hasattr(v, "signatures")]
+    return sum(len(d.stats.cache_misses) for d in disp)
 
 
 class _AlreadyDone(GranpistonError):

@@ -249,3 +249,15 @@ def test_sigint_marks_interrupted_and_exits_nonzero(tmp_path):
         assert f["parameters"].attrs["status"] == "interrupted"
         assert f["parameters"].attrs["stop_reason"] == "interrupted"
         assert np.isfinite(f["observables/piston/position/value"][:]).all()
+
+
+def test_summary_names_compilation_instead_of_a_misleading_rate():
+    from piston_cli.runner import RunSummary
+
+    kw = dict(out=Path("x.h5"), model="md", status="completed", stop_reason="t_end", t_final=1e7,
+              wall_seconds=2.0, X=50.0, T1=1e-8, T2=1e-8, events=4_000_000, collisions=3_000_000)
+    warm = RunSummary(**kw).text()
+    cold = RunSummary(**kw, compiled=4).text()
+    assert "(1.50 M/s)" in warm and "compilation" not in warm
+    assert "M/s" not in cold and "numba compilation" in cold
+    assert "3,000,000 collisions" in cold and "final X = 50" in cold

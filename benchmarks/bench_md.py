@@ -143,8 +143,9 @@ def bench_fig1(repeat, x0=50.0):
 
 
 def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0):
-    """N = 1e6: memory and cost per collision (the O(N) setup and the rebuilds at the sync points,
-    every md.sync_events = 2**20 events, are included: about 20 % here)."""
+    """N = 1e6: memory and cost per collision (the O(N) setup and the rebuilds at the sync points
+    are included; with the default md.sync_events a sync comes every 8 N events, see
+    engine.sync_interval, so this run of ~1.1e7 events has the initial rebuild and one sync)."""
     cfg = scene(N, eta, 1.0, t_end)
     rate, res = bench_rate("large", cfg, repeat)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

@@ -57,7 +57,8 @@ class MdConfig:
     """Options of the event-driven engine."""
 
     tc: float = 1e-4  # TC model time (Luding & McNamara 1998); 0 disables it
-    sync_events: int = 1 << 20  # events between deterministic synchronisation points
+    sync_events: int | None = None  # events between deterministic sync points; None: auto
+    # (max(2**20, 8 N), see piston_cli.md.engine.sync_interval)
     stall_events: int = 2_000_000  # window of the stall test (time not advancing, or rate explosion)
 
 
@@ -146,7 +147,7 @@ _TABLES = {
     },
     "md": {
         "tc": ("float", False, 1e-4),
-        "sync_events": ("int", False, 1 << 20),
+        "sync_events": ("int", False, None),
         "stall_events": ("int", False, 2_000_000),
     },
     "stop": {
@@ -336,7 +337,7 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
     md = tables["md"]
     if not 0.0 <= md["tc"] < top["t_end"]:
         raise ConfigError(f"md.tc = {md['tc']:g}: allowed range [0, t_end)")
-    if not 1000 <= md["sync_events"] <= 1 << 40:
+    if md["sync_events"] is not None and not 1000 <= md["sync_events"] <= 1 << 40:
         raise ConfigError(f"md.sync_events = {md['sync_events']}: allowed range [1000, 2**40]")
     if md["stall_events"] < 1000:
         raise ConfigError(f"md.stall_events = {md['stall_events']}: allowed range [1000, inf)")

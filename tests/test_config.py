@@ -152,3 +152,16 @@ def test_t_start_is_ode_only_and_bounded():
     assert t[0] == 5.0 and t[-1] == 1000.0 and (np.diff(t) > 0).all()
     full = sample_times(C.RecordConfig(per_decade=10, t_min=1.0), 1000.0)
     assert set(t[1:]) == set(full[full > 5.0])  # the same grid, cut at t_start
+
+
+def test_sync_interval_auto_grows_with_N_and_explicit_values_are_kept():
+    from piston_cli.md.engine import sync_interval
+
+    assert make().md.sync_events is None and "sync_events" not in C.to_toml(make())
+    assert sync_interval(make()) == 1 << 20
+    big = make(N1=300_000, N2=300_000, Lx=2000.0, Ly=1000.0)
+    assert sync_interval(big) == 8 * 600_000
+    assert sync_interval(make(md={"sync_events": 1 << 20})) == 1 << 20
+    assert sync_interval(big.replace(md=C.MdConfig(sync_events=1 << 20))) == 1 << 20
+    with pytest.raises(ConfigError, match="md.sync_events = 10"):
+        make(md={"sync_events": 10})

@@ -6,13 +6,14 @@ buffer full, snapshot due, sync point, event budget of ~0.15 s of wall time, sto
 the engine hands the samples to the writer, polls ``control.stop_requested`` and reports
 progress.
 
-Determinism: every ``cfg.md.sync_events`` events the engine synchronises (all disks and the piston
-advanced to the current time, the time base moved there, cells and events rebuilt from scratch).
-The trajectory depends only on the configuration, never on wall-clock time or on where blocks
-end. Checkpoints are written only at sync points (at least every ``control.checkpoint_every``
-wall seconds, when a sync point comes by) and hold the state right after the sync; an interrupt
-writes the state of the latest sync point (kept in memory) and resume replays from there, so a
-resumed run is bit for bit the uninterrupted one.
+Determinism: every :func:`sync_interval` events (``cfg.md.sync_events``, or when unset max(2**20, 8 N): growing
+with N) the engine synchronises (all disks and the piston advanced to the current time, the time
+base moved there, cells and events rebuilt from scratch). The trajectory depends only on the
+configuration, never on wall-clock time or on where blocks end. Checkpoints are written only at
+sync points (at least every ``control.checkpoint_every`` wall seconds, when a sync point comes by)
+and hold the state right after the sync; an interrupt writes the state of the latest sync point
+(kept in memory) and resume replays from there, so a resumed run is bit for bit the
+uninterrupted one.
 
 Stops (``MdResult.stop_reason``): "t_end"; "wall_distance", "temperature_ratio" (cfg.stop, checked
 at every sample and, respectively, every piston event and every 1024 events); "max_events";
@@ -90,6 +91,26 @@ def stall_window(cfg: RunConfig) -> float:
     return cfg.md.stall_events / (N * STALL_RATE_FACTOR * nu0)
 
 
+#: with the default md.sync_events the sync interval is at least this many events per disk: a
+#: sync (advance, renumber, rebuild) costs O(N), ~0.3-0.8 s at N = 1e6, so a fixed 2**20 events
+#: between syncs would spend 15-25 % of a large run in rebuilds
+SYNC_EVENTS_PER_DISK = 8
+
+
+#: sync interval for small systems when md.sync_events is not set
+SYNC_EVENTS_MIN = 1 << 20
+
+
+def sync_interval(cfg: RunConfig) -> int:
+    """Events between sync points: md.sync_events when set, else max(2**20, SYNC_EVENTS_PER_DISK
+    * N) (the rebuild costs O(N), so large systems sync less often: above N = 131072 disks).
+    A function of the configuration only, so runs stay reproducible and a resumed run syncs
+    where the uninterrupted one does."""
+    if cfg.md.sync_events is not None:
+        return int(cfg.md.sync_events)
+    return int(max(SYNC_EVENTS_MIN, SYNC_EVENTS_PER_DISK * (cfg.N1 + cfg.N2)))
+
+
 #: mean number of disks per cell aimed at (cells are never smaller than sigma)
 CELL_OCCUPANCY = 0.7
 #: each chamber may have at least this many cells (more cells cost 8 bytes each, nothing else)
@@ -148,11 +169,16 @@ def _grid(cfg: RunConfig, side: int, X: float, cap: int) -> tuple[int, int, floa
         w *= 1.05 * math.sqrt(nx * ny / cap)
 
 
-def _aligned_zeros(n: int) -> np.ndarray:
-    """float64 zeros whose first element sits on a 64-byte boundary (cache-line aligned)."""
-    raw = np.zeros(n + 8)
+def _aligned_zeros(n: int, cols: int = 0, dtype=np.float64) -> np.ndarray:
+    """Zeros (8-byte dtype; n elements, or n rows of ``cols`` if cols > 0) whose first element
+    sits on a 64-byte boundary (cache-line aligned): rows of 64 bytes then fill one cache line
+    each (a plain numpy allocation of this size sits 16 bytes off a line, so every 64-byte row
+    straddled two lines; no measurable effect on the speed, docs/performance.md)."""
+    size = n * cols if cols > 0 else n
+    raw = np.zeros(size + 8, dtype)
     off = (-raw.ctypes.data % 64) // 8
-    return raw[off:off + n]
+    a = raw[off:off + size]
+    return a.reshape(n, cols) if cols > 0 else a
 
 
 class _Engine:
@@ -163,11 +189,13 @@ class _Engine:
         N = cfg.N1 + cfg.N2
         self.N = N
         self.cell_cap = max(4 * N + 64, CELL_CAP_MIN)
-        self.D = np.zeros((N, K.ND))
-        self.G = np.zeros((N, K.NG), np.int64)
+        self.D = _aligned_zeros(N, K.ND)
+        # one int row per disk and one for the piston: G (disk columns) and EI (event columns)
+        # are the same array (kernel.py), so an event touches one int cache line per disk
+        self.G = _aligned_zeros(N + 1, K.NG, np.int64)
         self.perm = np.arange(N, dtype=np.int64)  # engine index -> writer's disk index
         self.et = np.full(N + 1, np.inf)
-        self.EI = np.zeros((N + 1, K.NE), np.int64)
+        self.EI = self.G
         self.head = np.full((2, self.cell_cap), -1, np.int64)
         self.hh = _aligned_zeros(2 * (N + 1 + K.HOFF) + 8)
         self.hpos = np.zeros(N + 1, np.int64)
@@ -192,7 +220,7 @@ class _Engine:
         Q[K.Q_N2] = cfg.N2
         Q[K.Q_FIXED] = 1 if cfg.fixed_piston else 0
         Q[K.Q_STALL_EVENTS] = cfg.md.stall_events
-        Q[K.Q_SYNC_EVENTS] = cfg.md.sync_events
+        Q[K.Q_SYNC_EVENTS] = sync_interval(cfg)
         Q[K.Q_MAX_EVENTS] = cfg.stop.max_events if cfg.stop.max_events is not None else -1
         self.P, self.Q = P, Q
         self.S = np.zeros(K.NS)
@@ -211,7 +239,7 @@ class _Engine:
         D[:, K.VY] = st.vy
         D[:, K.TL] = 0.0
         D[:, K.TLAST] = st.t_last - st.t
-        self.G[:, K.SIDE] = st.side
+        self.G[:self.N, K.SIDE] = st.side
         S = self.S
         S[K.S_TBASE] = st.t
         S[K.S_T] = 0.0
@@ -222,12 +250,12 @@ class _Engine:
 
     def sync_arrays(self) -> dict[str, np.ndarray]:
         """The state right after a sync (all at the time base): what a checkpoint holds."""
-        return {"D": self.D.copy(), "side": self.G[:, K.SIDE].copy(), "perm": self.perm.copy(),
+        return {"D": self.D.copy(), "side": self.G[:self.N, K.SIDE].copy(), "perm": self.perm.copy(),
                 "S": self.S.copy(), "I": self.I.copy()}
 
     def restore(self, arrays: dict[str, np.ndarray]) -> None:
         self.D[:] = arrays["D"]
-        self.G[:, K.SIDE] = arrays["side"]
+        self.G[:self.N, K.SIDE] = arrays["side"]
         self.perm[:] = arrays["perm"]
         self.S[:] = arrays["S"]
         self.I[:] = arrays["I"]

@@ -4,9 +4,11 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
 
 * State is plain arrays. Per disk, one 64-byte row of floats ``D[i, :]`` (position, velocity,
   local time, cell-list link, time of last collision, cached best collision time) and one of
-  ints ``G[i, :]`` (side, collision counter, cell, cached partner and its counter).
+  ints ``G[i, :]`` (side, collision counter, cell, cached partner and its counter, and the
+  event's type, partner and partner counter: ``EI`` is the same array as ``G``, which has N + 1
+  rows, row N the piston's event).
   Positions are stored at the disk's local time ``D[i, TL]`` and advanced lazily.
-* One event per particle (index N is the piston), in an indexed 4-ary heap keyed on the event
+* One event per particle (index N is the piston), in an indexed 8-ary heap keyed on the event
   time ``et``: a particle's event is updated in place, there are no stale heap entries. An event
   with a partner stores the partner's collision counter; if the counter changed by the time the
   event is reached the event is stale and the particle is simply re-predicted.
@@ -48,11 +50,13 @@ INF = math.inf
 RX, RY, VX, VY, TL, LNK, TLAST, CT = 0, 1, 2, 3, 4, 5, 6, 7
 ND = 8
 # ---- per-disk int columns G[i, :]
-SIDE, CNT, CELL, CP, CC = 0, 1, 2, 4, 5  # column 3 spare
+SIDE, CNT, CELL, CP, CC = 0, 1, 2, 4, 5
 NG = 8
-# ---- event columns EI[k, :] (k = 0..N, N is the piston); the time is et[k]
-ETYPE, EPART, ECNT = 0, 1, 2
-NE = 3
+# ---- event columns EI[k, :] (k = 0..N, N is the piston); the time is et[k]. They are the spare
+#      columns of G: the engine passes one (N + 1) x NG array as both G and EI, so an event
+#      touches one int row (64 bytes, one cache line) per disk instead of two.
+ETYPE, EPART, ECNT = 3, 6, 7
+NE = NG
 # ---- event types
 EV_NONE = 0
 EV_DISK = 1  # disk-disk, partner EPART
@@ -100,18 +104,21 @@ TRATIO_CHECK_EVENTS = 1024
 
 
 # ============================================================================ heap (indexed)
-# A 4-ary min-heap of (event time, particle) pairs interleaved in one float array ``hh``: slot k
-# (root 0, children 4k+1..4k+4) has its key at hh[2 (k + HOFF)] and its particle (an index stored
-# as a float, exact below 2**53) at hh[2 (k + HOFF) + 1]; hpos[idx] is the slot of particle idx.
-# With HOFF = 3 the four children of a slot fill one 64-byte-aligned block (the engine aligns
-# hh), so one sift level reads one cache line.
+# A 2**HSH-ary (8-ary) min-heap of (event time, particle) pairs interleaved in one float array
+# ``hh``: slot k (root 0, children 8k+1..8k+8) has its key at hh[2 (k + HOFF)] and its particle
+# (an index stored as a float, exact below 2**53) at hh[2 (k + HOFF) + 1]; hpos[idx] is the slot
+# of particle idx. With HOFF = 3 the eight children of a slot fill two adjacent 64-byte-aligned
+# lines (the engine aligns hh), so one sift level reads one 128-byte block; the heap is a third as
+# deep as a binary one and 2/3 as deep as a 4-ary one (fewer dependent cache misses at large N).
 HOFF = 3
+HSH = 3
+HAR = 1 << HSH
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _sift_up(k, t, idx, hh, hpos):
     while k > 0:
-        p = (k - 1) >> 2
+        p = (k - 1) >> HSH
         pp = 2 * (p + HOFF)
         tp = hh[pp]
         if tp <= t:
@@ -131,25 +138,18 @@ def _sift_up(k, t, idx, hh, hpos):
 @njit(cache=True, inline="always", error_model="numpy")
 def _sift_down(k, t, idx, n, hh, hpos):
     while True:
-        c = 4 * k + 1
+        c = (k << HSH) + 1
         if c >= n:
             break
         pc = 2 * (c + HOFF)
         m = c
         tm = hh[pc]
-        if c + 3 < n:
-            t1 = hh[pc + 2]
-            t2 = hh[pc + 4]
-            t3 = hh[pc + 6]
-            if t1 < tm:
-                m = c + 1
-                tm = t1
-            if t2 < tm:
-                m = c + 2
-                tm = t2
-            if t3 < tm:
-                m = c + 3
-                tm = t3
+        if c + (HAR - 1) < n:
+            for q in range(1, HAR):
+                tq = hh[pc + 2 * q]
+                if tq < tm:
+                    m = c + q
+                    tm = tq
         else:
             for c2 in range(c + 1, n):
                 t2 = hh[2 * (c2 + HOFF)]
@@ -176,7 +176,7 @@ def heap_update(idx, hh, hpos, et):
     k = hpos[idx]
     t = et[idx]
     n = hpos.shape[0]
-    if k > 0 and hh[2 * (((k - 1) >> 2) + HOFF)] > t:
+    if k > 0 and hh[2 * (((k - 1) >> HSH) + HOFF)] > t:
         _sift_up(k, t, idx, hh, hpos)
     else:
         _sift_down(k, t, idx, n, hh, hpos)
@@ -189,7 +189,7 @@ def heap_build(hh, hpos, et):
         hh[2 * (k + HOFF)] = et[k]
         hh[2 * (k + HOFF) + 1] = k
         hpos[k] = k
-    for k in range((n - 2) // 4, -1, -1):
+    for k in range((n - 2) >> HSH, -1, -1):
         pk = 2 * (k + HOFF)
         _sift_down(k, hh[pk], int(hh[pk + 1]), n, hh, hpos)
 

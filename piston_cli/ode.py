@@ -562,13 +562,7 @@ def _build_events(p: OdeParams, cfg: RunConfig, y0: np.ndarray):
     if p.closure == "enskog" and not p.fixed:
         # A chamber squeezed to close packing is jammed: that is the enskog model's collapse
         # (the MD ends in a close-packed layer too; the fluid formulas mean nothing beyond it).
-        for side, kk, s_off, sign in (("left", p.k1, p.s1, 1.0), ("right", p.k2, p.s2, -1.0)):
-            if kk <= 0:
-                continue
-            r = (kk / ETA_CP - s_off) / L  # X_i = kk / eta_cp  <=>  l_i / L_acc = r
-            if 0.0 < r < 1.0:
-                qj = _logit(r)
-                terminal.append(("jammed", side, _event(lambda t, y, s=sign, qj=qj: s * y[0] - qj, True, -1.0)))
+        terminal += [("jammed", side, ev) for side, ev in _area_fraction_events(p, ETA_CP, True)]
     d = cfg.stop.wall_distance
     if d is not None and not p.fixed:
         for side, s_off, sign in (("left", p.s1, 1.0), ("right", p.s2, -1.0)):
@@ -589,14 +583,21 @@ def _build_events(p: OdeParams, cfg: RunConfig, y0: np.ndarray):
     for key, eta_lim in (("closure_out_of_range_time", ETA_RANGE), ("closure_regularized_time", ETA_SWITCH)):
         if key == "closure_regularized_time" and p.closure != "enskog":
             continue
-        for side, kk, s_off, sign in (("left", p.k1, p.s1, 1.0), ("right", p.k2, p.s2, -1.0)):
-            if kk <= 0:
-                continue
-            r = (kk / eta_lim - s_off) / L  # X_i = kk / eta_lim  <=>  l_i / L_acc = r
-            if 0.0 < r < 1.0:
-                qe = _logit(r)
-                ranges.append((key, _event(lambda t, y, s=sign, qe=qe: s * y[0] - qe, False, -1.0)))
+        ranges += [(key, ev) for _, ev in _area_fraction_events(p, eta_lim, False)]
     return terminal, ranges
+
+
+def _area_fraction_events(p: OdeParams, eta_lim: float, terminal: bool):
+    """[(side, event)]: a chamber's nominal area fraction reaching eta_lim (compression)."""
+    out = []
+    for side, kk, s_off, sign in (("left", p.k1, p.s1, 1.0), ("right", p.k2, p.s2, -1.0)):
+        if kk <= 0:
+            continue
+        r = (kk / eta_lim - s_off) / p.L_acc  # X_i = kk / eta_lim  <=>  l_i / L_acc = r
+        if 0.0 < r < 1.0:
+            q = _logit(r)
+            out.append((side, _event(lambda t, y, s=sign, q=q: s * y[0] - q, terminal, -1.0)))
+    return out
 
 
 def _max_eta(p: OdeParams, x: np.ndarray) -> float:

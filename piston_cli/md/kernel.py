@@ -116,6 +116,15 @@ HAR = 1 << HSH
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _heap_set(k, t, idx, hh, hpos):
+    """Put (t, idx) into heap slot k and record the slot of idx."""
+    pk = 2 * (k + HOFF)
+    hh[pk] = t
+    hh[pk + 1] = idx
+    hpos[int(idx)] = k
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _sift_up(k, t, idx, hh, hpos):
     while k > 0:
         p = (k - 1) >> HSH
@@ -123,16 +132,9 @@ def _sift_up(k, t, idx, hh, hpos):
         tp = hh[pp]
         if tp <= t:
             break
-        pid = hh[pp + 1]
-        pk = 2 * (k + HOFF)
-        hh[pk] = tp
-        hh[pk + 1] = pid
-        hpos[int(pid)] = k
+        _heap_set(k, tp, hh[pp + 1], hh, hpos)
         k = p
-    pk = 2 * (k + HOFF)
-    hh[pk] = t
-    hh[pk + 1] = idx
-    hpos[idx] = k
+    _heap_set(k, t, idx, hh, hpos)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -158,16 +160,9 @@ def _sift_down(k, t, idx, n, hh, hpos):
                     tm = t2
         if tm >= t:
             break
-        mid = hh[2 * (m + HOFF) + 1]
-        pk = 2 * (k + HOFF)
-        hh[pk] = tm
-        hh[pk + 1] = mid
-        hpos[int(mid)] = k
+        _heap_set(k, tm, hh[2 * (m + HOFF) + 1], hh, hpos)
         k = m
-    pk = 2 * (k + HOFF)
-    hh[pk] = t
-    hh[pk + 1] = idx
-    hpos[idx] = k
+    _heap_set(k, t, idx, hh, hpos)
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -13,7 +13,6 @@ import shlex
 import signal
 import subprocess
 import sys
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -66,8 +65,8 @@ seed = 3
 per_decade = 20
 """
 
-# an MD scene that lasts ~1-2 s of wall time (elastic: the gas does not cool)
-MD_LONG = MD.replace("alpha = 0.9", "alpha = 1.0").replace("t_end = 1000.0", "t_end = 7e4")
+# an MD scene that lasts a few s of wall time (elastic: the gas does not cool)
+MD_LONG = MD.replace("alpha = 0.9", "alpha = 1.0").replace("t_end = 1000.0", "t_end = 2e5")
 
 
 @pytest.fixture
@@ -246,11 +245,23 @@ def test_runtime_failure_is_recorded_and_the_others_complete(tmp_path, monkeypat
     assert r.exit_code == 1 and "1 of 4 runs failed" in r.output
 
 
-def test_interrupted_md_run_is_resumed_from_its_checkpoint(tmp_path):
+def test_interrupted_md_run_is_resumed_from_its_checkpoint(tmp_path, monkeypatch):
     """A run left interrupted (SIGINT in the runner: checkpoint + file marked interrupted) is
     continued with resume=True by the next sweep call, bit for bit equal to an uninterrupted run."""
     from piston_cli import runner
     from piston_cli.errors import RunInterrupted
+    from piston_cli.md import engine
+
+    # the SIGINT comes from inside the run (after its 5th block), not from a wall-clock timer,
+    # so the test does not depend on how fast the engine is
+    real_block = engine._Engine.run_block
+    calls = [0]
+
+    def block_then_sigint(self, *a):
+        calls[0] += 1
+        if calls[0] == 5:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real_block(self, *a)
 
     cfgp = _write(tmp_path, MD_LONG)
     out = tmp_path / "sw"
@@ -259,13 +270,12 @@ def test_interrupted_md_run_is_resumed_from_its_checkpoint(tmp_path):
     spec = plan.runs[0]
     cfg = from_dict(__import__("tomllib").loads(spec.config_toml))
     sw.warm_worker()
-    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
-    timer.start()
-    try:
-        with pytest.raises(RunInterrupted):
-            runner.run(cfg, out / spec.file, quiet=True, checkpoint_every=0.1)
-    finally:
-        timer.cancel()
+    monkeypatch.setattr(engine, "BLOCK_SECONDS", 1e-3)
+    monkeypatch.setattr(engine._Engine, "run_block", block_then_sigint)
+    with pytest.raises(RunInterrupted):
+        runner.run(cfg, out / spec.file, quiet=True, checkpoint_every=0.0)
+    monkeypatch.setattr(engine._Engine, "run_block", real_block)
+    assert calls[0] >= 5
     assert sw.file_status(out / spec.file)[0] == "interrupted"
     assert (out / (spec.file + ".ckpt")).exists()
     with ThreadPoolExecutor(1) as ex:

@@ -45,6 +45,14 @@ from piston_cli.md.rules import disk_disk, disk_disk_loss, disk_piston, gap_time
 
 INF = math.inf
 
+#: Options of the kernels that never allocate. ``_nrt=False`` compiles them without numba's
+#: reference-counting runtime: with it, every array bound to a variable across the branches of the
+#: inlined helpers got an atomic NRT_incref/NRT_decref pair that the refcount pruner cannot remove
+#: (numba issue #2350), and those calls took ~44 % of the event loop's samples in a perf profile
+#: (dense benchmark: 1.21 -> 1.6 M coll/s without them). A kernel that tried to allocate would no
+#: longer compile, which is the guarantee we want for the event loop anyway.
+NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
+
 # ---- per-disk float columns D[i, :] (one 64-byte line: what a neighbour scan reads is here,
 #      including the cell-list link LNK, an index stored as a float, exact below 2**53)
 RX, RY, VX, VY, TL, LNK, TLAST, CT = 0, 1, 2, 3, 4, 5, 6, 7
@@ -177,7 +185,7 @@ def heap_update(idx, hh, hpos, et):
         _sift_down(k, t, idx, n, hh, hpos)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**NO_NRT)
 def heap_build(hh, hpos, et):
     n = hpos.shape[0]
     for k in range(n):
@@ -434,7 +442,7 @@ def _contact_time(i, t, X, V, D, G, P):
     return gap_time(xi - X - h, D[i, VX] - V, -P[P_ACC])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**NO_NRT)
 def _set_zone(S, P, Q, I):
     """Zone columns of each side's grid: those a disk can touch the piston from while the piston
     stays within P_ZONE of the zone centre S_XZ."""
@@ -547,7 +555,7 @@ def sort_by_cell(D, G, perm, P, Q):
         perm[k] = perm2[i]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**NO_NRT)
 def rebuild(D, G, et, EI, head, hh, hpos, P, Q, S, I):
     """Rebuild cells, energies and all events from the disks' positions (all at S_T)."""
     N = Q[Q_N]
@@ -576,7 +584,7 @@ def rebuild(D, G, et, EI, head, hh, hpos, P, Q, S, I):
     heap_build(hh, hpos, et)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**NO_NRT)
 def advance_all(D, P, Q, S):
     """Move every disk and the piston to the current time S_T and move the time base there."""
     N = Q[Q_N]
@@ -592,7 +600,7 @@ def advance_all(D, P, Q, S):
 
 
 # ============================================================================ samples
-@njit(cache=True, error_model="numpy")
+@njit(**NO_NRT)
 def record_sample(t_abs, outt, out, outi, P, Q, S, I):
     """Append the observables at absolute time t_abs (>= every processed event) to the buffer."""
     k = I[I_NBUF]
@@ -742,7 +750,7 @@ def _cross_cell(i, D, G, EI, head, Q, I):
 
 
 # ============================================================================ the block loop
-@njit(cache=True, error_model="numpy")
+@njit(**NO_NRT)
 def run_block(D, G, et, EI, head, hh, hpos, P, Q, S, I, times, snaps, outt, out, outi,
               budget):
     """Run events until a block boundary; return a status code (ST_*).
@@ -890,7 +898,7 @@ def run_block(D, G, et, EI, head, hh, hpos, P, Q, S, I, times, snaps, outt, out,
             S[S_STALL_T0] = tnow
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**NO_NRT)
 def positions_at(t_abs, D, S, Q, outx, outy, outvx, outvy):
     """Positions (and velocities) of all disks at absolute time t_abs (no state change)."""
     t = t_abs - S[S_TBASE]

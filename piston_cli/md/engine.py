@@ -45,6 +45,7 @@ from piston_cli import observables
 from piston_cli.config import RunConfig
 from piston_cli.errors import ConfigError
 from piston_cli.md import kernel as K
+from piston_cli.md import queue as event_queue
 from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint
 from piston_cli.md.state import MdState, initial_state, species  # noqa: F401 (re-exported)
 
@@ -197,8 +198,7 @@ class _Engine:
         self.et = np.full(N + 1, np.inf)
         self.EI = self.G
         self.head = np.full((2, self.cell_cap), -1, np.int64)
-        self.hh = _aligned_zeros(2 * (N + 1 + K.HOFF) + 8)
-        self.hpos = np.zeros(N + 1, np.int64)
+        self.hh, self.hb, self.bt = event_queue.allocate(N + 1, _aligned_zeros)
         P = np.zeros(K.NP)
         P[K.P_SIGMA] = cfg.sigma
         P[K.P_M] = cfg.m
@@ -275,7 +275,7 @@ class _Engine:
     def rebuild(self) -> None:
         self.set_grids()
         K.sort_by_cell(self.D, self.G, self.perm, self.P, self.Q)
-        K.rebuild(self.D, self.G, self.et, self.EI, self.head, self.hh, self.hpos,
+        K.rebuild(self.D, self.G, self.et, self.EI, self.head, self.hh, self.hb, self.bt,
                   self.P, self.Q, self.S, self.I)
         self.I[K.I_SYNC_N0] = self.I[K.I_EVENTS]
 
@@ -283,7 +283,7 @@ class _Engine:
         K.advance_all(self.D, self.P, self.Q, self.S)
 
     def run_block(self, times, snaps, budget: int) -> int:
-        return int(K.run_block(self.D, self.G, self.et, self.EI, self.head, self.hh, self.hpos,
+        return int(K.run_block(self.D, self.G, self.et, self.EI, self.head, self.hh, self.hb, self.bt,
                                self.P, self.Q, self.S, self.I, times, snaps, self.outt, self.out,
                                self.outi, budget))
 

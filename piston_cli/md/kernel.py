@@ -8,8 +8,9 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
   event's type, partner and partner counter: ``EI`` is the same array as ``G``, which has N + 1
   rows, row N the piston's event).
   Positions are stored at the disk's local time ``D[i, TL]`` and advanced lazily.
-* One event per particle (index N is the piston), in an indexed 8-ary heap keyed on the event
-  time ``et``: a particle's event is updated in place, there are no stale heap entries. An event
+* One event per particle (index N is the piston), in a two-level queue keyed on the event time
+  ``et`` (queue.py: blocks of consecutive particles, an 8-ary heap over the blocks' minima): a
+  particle's event is updated in place, there are no stale queue entries. An event
   with a partner stores the partner's collision counter; if the counter changed by the time the
   event is reached the event is stale and the particle is simply re-predicted.
 * Cell lists, one grid per chamber sized to that chamber's density (re-chosen at every sync
@@ -41,6 +42,8 @@ import math
 import numpy as np
 from numba import njit
 
+from piston_cli.md.prefetch import prefetch_row
+from piston_cli.md.queue import queue_build, queue_runner_up, queue_top, queue_update
 from piston_cli.md.rules import disk_disk, disk_disk_loss, disk_piston, gap_time, pair_time_below
 
 INF = math.inf
@@ -109,92 +112,6 @@ ST_WALL_DISTANCE, ST_TEMPERATURE_RATIO, ST_MAX_EVENTS, ST_STALL = 5, 6, 7, 8
 
 #: the temperature-ratio stop is checked every this many events (and at every sample)
 TRATIO_CHECK_EVENTS = 1024
-
-
-# ============================================================================ heap (indexed)
-# A 2**HSH-ary (8-ary) min-heap of (event time, particle) pairs interleaved in one float array
-# ``hh``: slot k (root 0, children 8k+1..8k+8) has its key at hh[2 (k + HOFF)] and its particle
-# (an index stored as a float, exact below 2**53) at hh[2 (k + HOFF) + 1]; hpos[idx] is the slot
-# of particle idx. With HOFF = 3 the eight children of a slot fill two adjacent 64-byte-aligned
-# lines (the engine aligns hh), so one sift level reads one 128-byte block; the heap is a third as
-# deep as a binary one and 2/3 as deep as a 4-ary one (fewer dependent cache misses at large N).
-HOFF = 3
-HSH = 3
-HAR = 1 << HSH
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _heap_set(k, t, idx, hh, hpos):
-    """Put (t, idx) into heap slot k and record the slot of idx."""
-    pk = 2 * (k + HOFF)
-    hh[pk] = t
-    hh[pk + 1] = idx
-    hpos[int(idx)] = k
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _sift_up(k, t, idx, hh, hpos):
-    while k > 0:
-        p = (k - 1) >> HSH
-        pp = 2 * (p + HOFF)
-        tp = hh[pp]
-        if tp <= t:
-            break
-        _heap_set(k, tp, hh[pp + 1], hh, hpos)
-        k = p
-    _heap_set(k, t, idx, hh, hpos)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _sift_down(k, t, idx, n, hh, hpos):
-    while True:
-        c = (k << HSH) + 1
-        if c >= n:
-            break
-        pc = 2 * (c + HOFF)
-        m = c
-        tm = hh[pc]
-        if c + (HAR - 1) < n:
-            for q in range(1, HAR):
-                tq = hh[pc + 2 * q]
-                if tq < tm:
-                    m = c + q
-                    tm = tq
-        else:
-            for c2 in range(c + 1, n):
-                t2 = hh[2 * (c2 + HOFF)]
-                if t2 < tm:
-                    m = c2
-                    tm = t2
-        if tm >= t:
-            break
-        _heap_set(k, tm, hh[2 * (m + HOFF) + 1], hh, hpos)
-        k = m
-    _heap_set(k, t, idx, hh, hpos)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def heap_update(idx, hh, hpos, et):
-    """Restore the heap after et[idx] changed (either direction)."""
-    k = hpos[idx]
-    t = et[idx]
-    n = hpos.shape[0]
-    if k > 0 and hh[2 * (((k - 1) >> HSH) + HOFF)] > t:
-        _sift_up(k, t, idx, hh, hpos)
-    else:
-        _sift_down(k, t, idx, n, hh, hpos)
-
-
-@njit(**NO_NRT)
-def heap_build(hh, hpos, et):
-    n = hpos.shape[0]
-    for k in range(n):
-        hh[2 * (k + HOFF)] = et[k]
-        hh[2 * (k + HOFF) + 1] = k
-        hpos[k] = k
-    for k in range((n - 2) >> HSH, -1, -1):
-        pk = 2 * (k + HOFF)
-        _sift_down(k, hh[pk], int(hh[pk + 1]), n, hh, hpos)
 
 
 # ============================================================================ cells
@@ -300,6 +217,11 @@ def predict(i, t, scan, D, G, et, EI, head, P, Q, S):
     if scan < 0:
         best = INF
         bj = -1
+        # request the first disk of each of the 9 cells before walking the lists: the loads
+        # then overlap instead of waiting for each other behind the data-dependent loop exits
+        for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
+            for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                prefetch_row(D, max(head[side, ix * ny + iy], 0))
         for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
             for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
                 best, bj = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
@@ -459,7 +381,7 @@ def _set_zone(S, P, Q, I):
 @njit(cache=True, inline="always", error_model="numpy")
 def piston_full(t, D, G, et, EI, head, P, Q, S, I):
     """Re-predict the piston's event from scratch (its zone, walls and zone disks) at time t;
-    the caller restores the heap (heap_update of particle N)."""
+    the caller restores the queue (queue_update of particle N)."""
     N = Q[Q_N]
     if Q[Q_FIXED] != 0:
         et[N] = INF
@@ -503,7 +425,7 @@ def piston_full(t, D, G, et, EI, head, P, Q, S, I):
 @njit(cache=True, inline="always", error_model="numpy")
 def _piston_check(i, t, D, G, et, EI, P, Q, S, I):
     """After disk i changed (at time t): make it the piston's event if it hits first (the
-    caller restores the heap for particle N). Returns True if the piston's event changed."""
+    caller restores the queue for particle N). Returns True if the piston's event changed."""
     s = G[i, SIDE]
     cx = G[i, CELL] // Q[Q_NY + s]
     if cx < I[I_ZC0 + s] or cx > I[I_ZC1 + s]:
@@ -556,7 +478,7 @@ def sort_by_cell(D, G, perm, P, Q):
 
 
 @njit(**NO_NRT)
-def rebuild(D, G, et, EI, head, hh, hpos, P, Q, S, I):
+def rebuild(D, G, et, EI, head, hh, hb, bt, P, Q, S, I):
     """Rebuild cells, energies and all events from the disks' positions (all at S_T)."""
     N = Q[Q_N]
     m = P[P_M]
@@ -581,7 +503,7 @@ def rebuild(D, G, et, EI, head, hh, hpos, P, Q, S, I):
     S[S_XZ] = _piston_at(t, S, P)[0]
     _set_zone(S, P, Q, I)
     piston_full(t, D, G, et, EI, head, P, Q, S, I)
-    heap_build(hh, hpos, et)
+    queue_build(et, hh, hb, bt)
 
 
 @njit(**NO_NRT)
@@ -751,7 +673,7 @@ def _cross_cell(i, D, G, EI, head, Q, I):
 
 # ============================================================================ the block loop
 @njit(**NO_NRT)
-def run_block(D, G, et, EI, head, hh, hpos, P, Q, S, I, times, snaps, outt, out, outi,
+def run_block(D, G, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt, out, outi,
               budget):
     """Run events until a block boundary; return a status code (ST_*).
 
@@ -775,8 +697,7 @@ def run_block(D, G, et, EI, head, hh, hpos, P, Q, S, I, times, snaps, outt, out,
     n_done = 0
     while True:
         tbase = S[S_TBASE]
-        top = int(hh[2 * HOFF + 1])
-        te = hh[2 * HOFF]
+        top, te = queue_top(hh, hb)
         if I[I_ISNAP] < nsnap:
             tsn = snaps[I[I_ISNAP]] - tbase
             if tsn <= te and (I[I_ISAMPLE] >= ntimes or tsn <= times[I[I_ISAMPLE]] - tbase):
@@ -805,13 +726,17 @@ def run_block(D, G, et, EI, head, hh, hpos, P, Q, S, I, times, snaps, outt, out,
         if n_done >= budget:
             return ST_BUDGET
 
-        # ---- one event: its own update
+        # ---- one event: its own update (first request the rows of the likely next event's
+        #      particle: at large N they come from DRAM and would otherwise be waited for)
+        nxt = queue_runner_up(hh, hb)
+        prefetch_row(D, min(nxt, N - 1))
+        prefetch_row(G, nxt)
         S[S_T] = te
         p1 = -1  # disks to re-predict
         p2 = -1
         scan1 = -1  # cell-crossing direction of p1 (partial scan) or -1
         rescan_piston = False
-        piston_moved = False  # the piston's event time changed: restore the heap for it
+        piston_moved = False  # the piston's event time changed: restore the queue for it
         if top == N:
             rescan_piston = True
             typ = EI[N, ETYPE]
@@ -866,7 +791,7 @@ def run_block(D, G, et, EI, head, hh, hpos, P, Q, S, I, times, snaps, outt, out,
             if idx < 0:
                 continue
             predict(idx, te, scan1 if k == 0 else -1, D, G, et, EI, head, P, Q, S)
-            heap_update(idx, hh, hpos, et)
+            queue_update(idx, et, hh, hb, bt)
             if not fixed and not rescan_piston:
                 if _piston_check(idx, te, D, G, et, EI, P, Q, S, I):
                     piston_moved = True
@@ -874,7 +799,7 @@ def run_block(D, G, et, EI, head, hh, hpos, P, Q, S, I, times, snaps, outt, out,
             piston_full(te, D, G, et, EI, head, P, Q, S, I)
             piston_moved = True
         if piston_moved and not fixed:
-            heap_update(N, hh, hpos, et)
+            queue_update(N, et, hh, hb, bt)
         I[I_EVENTS] += 1
         n_done += 1
 

@@ -1,0 +1,188 @@
+"""The event queue of the MD: the particle with the earliest event, under arbitrary updates.
+
+Every particle k = 0..N (N is the piston) owns one event at time ``et[k]``. The queue is two
+levels deep:
+
+* the particles are split into blocks of ``B = 2**BSH`` consecutive indices; each block keeps its
+  earliest time ``bt[b]`` and the particle that has it ``hb[b, ARG]``;
+* an indexed 8-ary min-heap orders the blocks by ``bt`` (``hh``: (time, block) pairs
+  interleaved in one float array, ``hb[b, SLOT]`` the slot of block b).
+
+Why: the disks are renumbered in cell order at every sync point, so a block is a compact patch
+of space and a collision touches one or two blocks; only a change of a block's minimum reaches
+the heap, which is N / B long (for N = 1e6 it fits in the L2 cache instead of costing a DRAM miss
+per level: the sift-downs of a heap over all particles took ~36 % of the event loop there). An
+update of a particle that is not its block's minimum and stays above it costs two compares; the
+particle that was the minimum (always the case for the event just processed) rescans its block,
+B contiguous doubles.
+
+Slot k of the heap (root 0, children 8k+1..8k+8) has its key at hh[2 (k + HOFF)] and its block
+(an index stored as a float, exact below 2**53) at hh[2 (k + HOFF) + 1]; with HOFF = 3 the eight
+children of a slot fill two adjacent 64-byte-aligned lines (the engine aligns hh).
+Ties are broken by position (the lower particle index in a block scan, the heap's own order
+between blocks), so the order of events is a function of the state: runs are reproducible.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+INF = math.inf
+
+#: options of these kernels: no allocation, hence no reference counting (kernel.NO_NRT)
+_OPTS = dict(cache=True, error_model="numpy", _nrt=False)
+
+HOFF = 3
+HSH = 3
+HAR = 1 << HSH
+#: particles per block: 2**BSH
+BSH = 5
+SLOT, ARG = 0, 1
+
+
+def n_blocks(n: int) -> int:
+    """Blocks for n particles."""
+    return (n + (1 << BSH) - 1) >> BSH
+
+
+def allocate(n: int, aligned_zeros):
+    """(hh, hb, bt) for a queue of n particles; ``aligned_zeros(size)`` returns a 64-byte-aligned
+    float array."""
+    nb = n_blocks(n)
+    return aligned_zeros(2 * (nb + HOFF) + 8), np.zeros((nb, 2), np.int64), np.full(nb, np.inf)
+
+
+# ------------------------------------------------------------------ heap over the blocks
+@njit(**_OPTS, inline="always")
+def _heap_set(k, t, b, hh, hb):
+    """Put (t, b) into heap slot k and record the slot of block b."""
+    pk = 2 * (k + HOFF)
+    hh[pk] = t
+    hh[pk + 1] = b
+    hb[int(b), SLOT] = k
+
+
+@njit(**_OPTS, inline="always")
+def _sift_up(k, t, b, hh, hb):
+    while k > 0:
+        p = (k - 1) >> HSH
+        pp = 2 * (p + HOFF)
+        tp = hh[pp]
+        if tp <= t:
+            break
+        _heap_set(k, tp, hh[pp + 1], hh, hb)
+        k = p
+    _heap_set(k, t, b, hh, hb)
+
+
+@njit(**_OPTS, inline="always")
+def _sift_down(k, t, b, n, hh, hb):
+    while True:
+        c = (k << HSH) + 1
+        if c >= n:
+            break
+        pc = 2 * (c + HOFF)
+        m = c
+        tm = hh[pc]
+        if c + (HAR - 1) < n:
+            for q in range(1, HAR):
+                tq = hh[pc + 2 * q]
+                if tq < tm:
+                    m = c + q
+                    tm = tq
+        else:
+            for c2 in range(c + 1, n):
+                t2 = hh[2 * (c2 + HOFF)]
+                if t2 < tm:
+                    m = c2
+                    tm = t2
+        if tm >= t:
+            break
+        _heap_set(k, tm, hh[2 * (m + HOFF) + 1], hh, hb)
+        k = m
+    _heap_set(k, t, b, hh, hb)
+
+
+@njit(**_OPTS, inline="always")
+def _heap_key_changed(b, hh, hb, bt):
+    """Restore the heap after bt[b] changed (either direction)."""
+    k = hb[b, SLOT]
+    t = bt[b]
+    if k > 0 and hh[2 * (((k - 1) >> HSH) + HOFF)] > t:
+        _sift_up(k, t, b, hh, hb)
+    else:
+        _sift_down(k, t, b, hb.shape[0], hh, hb)
+
+
+# ------------------------------------------------------------------ blocks
+@njit(**_OPTS, inline="always")
+def _block_scan(b, et, hb, bt):
+    """Recompute the minimum of block b from et."""
+    lo = b << BSH
+    hi = min(lo + (1 << BSH), et.shape[0])
+    m = et[lo]
+    a = lo
+    for k in range(lo + 1, hi):
+        if et[k] < m:
+            m = et[k]
+            a = k
+    bt[b] = m
+    hb[b, ARG] = a
+
+
+@njit(**_OPTS, inline="always")
+def queue_update(idx, et, hh, hb, bt):
+    """Restore the queue after et[idx] changed (either direction)."""
+    b = idx >> BSH
+    t = et[idx]
+    if t < bt[b]:
+        bt[b] = t
+        hb[b, ARG] = idx
+        _sift_up(hb[b, SLOT], t, b, hh, hb)
+    elif hb[b, ARG] == idx:
+        # the minimum's particle moved later: rescan. The new minimum is usually later too,
+        # but can be earlier if another particle of the block changed and is not re-queued yet
+        # (the loop lowers the piston's event while it re-queues a disk): either direction
+        t0 = bt[b]
+        _block_scan(b, et, hb, bt)
+        if bt[b] != t0:
+            _heap_key_changed(b, hh, hb, bt)
+
+
+@njit(**_OPTS, inline="always")
+def queue_top(hh, hb):
+    """(particle, time) of the earliest event."""
+    return hb[int(hh[2 * HOFF + 1]), ARG], hh[2 * HOFF]
+
+
+@njit(**_OPTS, inline="always")
+def queue_runner_up(hh, hb):
+    """The particle with the earliest event of the runner-up block (the root's earliest child):
+    most often the event after the current one, so the loop can request its rows early.
+    Returns the root block's particle when there is a single block."""
+    n = hb.shape[0]
+    m = 0
+    tm = INF
+    for c in range(1, min(HAR + 1, n)):
+        tc = hh[2 * (c + HOFF)]
+        if tc < tm:
+            tm = tc
+            m = c
+    return hb[int(hh[2 * (m + HOFF) + 1]), ARG]
+
+
+@njit(**_OPTS)
+def queue_build(et, hh, hb, bt):
+    """Build the queue from et (all particles)."""
+    nb = hb.shape[0]
+    for b in range(nb):
+        _block_scan(b, et, hb, bt)
+        hh[2 * (b + HOFF)] = bt[b]
+        hh[2 * (b + HOFF) + 1] = b
+        hb[b, SLOT] = b
+    for k in range((nb - 2) >> HSH, -1, -1):
+        pk = 2 * (k + HOFF)
+        _sift_down(k, hh[pk], int(hh[pk + 1]), nb, hh, hb)

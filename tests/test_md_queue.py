@@ -1,0 +1,102 @@
+"""The MD's event queue (piston_cli/md/queue.py) against a brute-force minimum.
+
+The event loop relies on queue_top being the earliest event after any sequence of updates, in
+either direction, including updates whose et changed while another particle of the same block
+was updated first (the piston's pending event in the loop's tail).
+"""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from piston_cli.md import queue as Q
+
+
+def _zeros(n):
+    return np.zeros(n)
+
+
+def _check(et, hh, hb, bt):
+    idx, t = Q.queue_top(hh, hb)
+    assert t == et.min()
+    assert et[idx] == t
+    # every block's minimum and the heap order
+    nb = hb.shape[0]
+    for b in range(nb):
+        lo, hi = b << Q.BSH, min((b + 1) << Q.BSH, et.size)
+        assert bt[b] == et[lo:hi].min()
+        assert et[hb[b, Q.ARG]] == bt[b]
+        k = hb[b, Q.SLOT]
+        assert hh[2 * (k + Q.HOFF) + 1] == b and hh[2 * (k + Q.HOFF)] == bt[b]
+        if k > 0:
+            p = (k - 1) >> Q.HSH
+            assert hh[2 * (p + Q.HOFF)] <= bt[b]
+
+
+@pytest.mark.parametrize("n", [1, 2, 31, 32, 33, 257, 1000])
+def test_random_updates_keep_the_minimum(n):
+    rng = np.random.default_rng(n)
+    et = rng.exponential(size=n)
+    hh, hb, bt = Q.allocate(n, _zeros)
+    Q.queue_build(et, hh, hb, bt)
+    _check(et, hh, hb, bt)
+    for step in range(3000):
+        top, t = Q.queue_top(hh, hb)
+        # the event loop: the top moves later, a random partner anywhere, sometimes to inf
+        et[top] = t + rng.exponential()
+        Q.queue_update(top, et, hh, hb, bt)
+        j = int(rng.integers(n))
+        et[j] = np.inf if rng.random() < 0.05 else t + rng.exponential()
+        Q.queue_update(j, et, hh, hb, bt)
+        if step % 97 == 0:
+            _check(et, hh, hb, bt)
+    _check(et, hh, hb, bt)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 99), st.floats(0, 3, allow_nan=False),
+                          st.integers(0, 99), st.floats(0, 3, allow_nan=False)), max_size=60))
+def test_two_pending_changes_in_one_block(ops):
+    """Two particles change before either is updated (the loop's piston event may be lowered
+    while a disk of its block is re-queued): after both updates the queue is exact."""
+    n = 100
+    et = np.linspace(1.0, 2.0, n)
+    hh, hb, bt = Q.allocate(n, _zeros)
+    Q.queue_build(et, hh, hb, bt)
+    for i, ti, j, tj in ops:
+        et[i] = ti
+        et[j] = tj
+        Q.queue_update(i, et, hh, hb, bt)
+        Q.queue_update(j, et, hh, hb, bt)
+        _check(et, hh, hb, bt)
+
+
+def test_runner_up_is_the_second_block_minimum():
+    rng = np.random.default_rng(5)
+    n = 500
+    et = rng.exponential(size=n)
+    hh, hb, bt = Q.allocate(n, _zeros)
+    Q.queue_build(et, hh, hb, bt)
+    top, _ = Q.queue_top(hh, hb)
+    b_top = top >> Q.BSH
+    others = [b for b in range(hb.shape[0]) if b != b_top]
+    b2 = min(others, key=lambda b: bt[b])
+    assert Q.queue_runner_up(hh, hb) == hb[b2, Q.ARG]
+
+
+def test_rescan_that_finds_a_lower_pending_time_moves_the_block_up():
+    """The block's minimum rises (its particle was re-queued later) while another particle of
+    the block already got an earlier time that is not queued yet: the rescan finds that lower
+    time and the block must move up the heap, not down."""
+    n = 4 << Q.BSH
+    et = np.arange(n, dtype=float) + 10.0  # block 0 earliest, block 3 latest (a leaf)
+    hh, hb, bt = Q.allocate(n, _zeros)
+    Q.queue_build(et, hh, hb, bt)
+    b = 3
+    a = hb[b, Q.ARG]
+    et[a + 1] = 0.5  # pending: not yet updated
+    et[a] = 1e3
+    Q.queue_update(a, et, hh, hb, bt)
+    Q.queue_update(a + 1, et, hh, hb, bt)
+    _check(et, hh, hb, bt)
+    assert Q.queue_top(hh, hb) == (a + 1, 0.5)

@@ -197,6 +197,7 @@ class _Engine:
         self.perm = np.arange(N, dtype=np.int64)  # engine index -> writer's disk index
         self.et = np.full(N + 1, np.inf)
         self.EI = self.G
+        self.GF = self.G.view(np.float64)  # the float column of G (kernel.CT)
         self.head = np.full((2, self.cell_cap), -1, np.int64)
         self.hh, self.hb, self.bt = event_queue.allocate(N + 1, _aligned_zeros)
         P = np.zeros(K.NP)
@@ -275,7 +276,7 @@ class _Engine:
     def rebuild(self) -> None:
         self.set_grids()
         K.sort_by_cell(self.D, self.G, self.perm, self.P, self.Q)
-        K.rebuild(self.D, self.G, self.et, self.EI, self.head, self.hh, self.hb, self.bt,
+        K.rebuild(self.D, self.G, self.GF, self.et, self.EI, self.head, self.hh, self.hb, self.bt,
                   self.P, self.Q, self.S, self.I)
         self.I[K.I_SYNC_N0] = self.I[K.I_EVENTS]
 
@@ -283,7 +284,7 @@ class _Engine:
         K.advance_all(self.D, self.P, self.Q, self.S)
 
     def run_block(self, times, snaps, budget: int) -> int:
-        return int(K.run_block(self.D, self.G, self.et, self.EI, self.head, self.hh, self.hb, self.bt,
+        return int(K.run_block(self.D, self.G, self.GF, self.et, self.EI, self.head, self.hh, self.hb, self.bt,
                                self.P, self.Q, self.S, self.I, times, snaps, self.outt, self.out,
                                self.outi, budget))
 

@@ -57,11 +57,14 @@ INF = math.inf
 NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 
 # ---- per-disk float columns D[i, :] (one 64-byte line: what a neighbour scan reads is here,
-#      including the cell-list link LNK, an index stored as a float, exact below 2**53)
-RX, RY, VX, VY, TL, LNK, TLAST, CT = 0, 1, 2, 3, 4, 5, 6, 7
+#      including the cell-list link LNK and the collision counter CNT, integers stored as
+#      floats, exact below 2**53: the scan's best candidate and an event's partner are checked
+#      against their counters without touching their int rows)
+RX, RY, VX, VY, TL, LNK, TLAST, CNT = 0, 1, 2, 3, 4, 5, 6, 7
 ND = 8
-# ---- per-disk int columns G[i, :]
-SIDE, CNT, CELL, CP, CC = 0, 1, 2, 4, 5
+# ---- per-disk int columns G[i, :]; column CT is a float (the cached best collision time),
+#      read and written through GF, a float64 view of the same memory (engine: G.view())
+SIDE, CT, CELL, CP, CC = 0, 1, 2, 4, 5
 NG = 8
 # ---- event columns EI[k, :] (k = 0..N, N is the piston); the time is et[k]. They are the spare
 #      columns of G: the engine passes one (N + 1) x NG array as both G and EI, so an event
@@ -183,12 +186,12 @@ def _scan_cell(i, j, t, x, y, u, w, sigma2, best, bj, D):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def predict(i, t, scan, D, G, et, EI, head, P, Q, S):
+def predict(i, t, scan, D, G, GF, et, EI, head, P, Q, S):
     """New event of disk i, which is at time t (D[i, TL] == t).
 
     scan = -1: full prediction (all 9 neighbour cells); scan = 0..3: the disk just crossed into
     its cell in direction scan, only the newly adjacent cells are scanned and the cached best
-    collision (D[i, CT], G[i, CP], G[i, CC]) is kept.
+    collision (GF[i, CT], G[i, CP], G[i, CC]) is kept.
     """
     sigma = P[P_SIGMA]
     h = 0.5 * sigma
@@ -211,8 +214,8 @@ def predict(i, t, scan, D, G, et, EI, head, P, Q, S):
         # the cached best candidate stands for the whole old neighbourhood only while its partner
         # is unchanged; otherwise the runner-up candidates are unknown: scan everything
         bj = G[i, CP]
-        if bj < 0 or G[bj, CNT] != G[i, CC]:
-            if not (bj < 0 and D[i, CT] == INF):
+        if bj < 0 or D[bj, CNT] != G[i, CC]:
+            if not (bj < 0 and GF[i, CT] == INF):
                 scan = -1
     if scan < 0:
         best = INF
@@ -227,11 +230,11 @@ def predict(i, t, scan, D, G, et, EI, head, P, Q, S):
                 best, bj = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
                                       best, bj, D)
         bt = t + best
-        bc = G[bj, CNT] if bj >= 0 else 0
+        bc = int(D[bj, CNT]) if bj >= 0 else 0
     else:
         bj = G[i, CP]
         bc = G[i, CC]
-        best = D[i, CT] - t if bj >= 0 else INF
+        best = GF[i, CT] - t if bj >= 0 else INF
         if scan < 2:
             ix = cx + 1 if scan == 0 else cx - 1
             if 0 <= ix < nx:
@@ -241,7 +244,7 @@ def predict(i, t, scan, D, G, et, EI, head, P, Q, S):
                     if j2 >= 0:
                         best = b2
                         bj = j2
-                        bc = G[j2, CNT]
+                        bc = int(D[j2, CNT])
         else:
             iy = cy + 1 if scan == 2 else cy - 1
             if 0 <= iy < ny:
@@ -251,14 +254,14 @@ def predict(i, t, scan, D, G, et, EI, head, P, Q, S):
                     if j2 >= 0:
                         best = b2
                         bj = j2
-                        bc = G[j2, CNT]
+                        bc = int(D[j2, CNT])
         bt = t + best
     if bj >= 0:
-        D[i, CT] = bt
+        GF[i, CT] = bt
         G[i, CP] = bj
         G[i, CC] = bc
     else:
-        D[i, CT] = INF
+        GF[i, CT] = INF
         G[i, CP] = -1
         bt = INF
     tbest = bt - t
@@ -419,7 +422,7 @@ def piston_full(t, D, G, et, EI, head, P, Q, S, I):
     et[N] = t + best
     EI[N, ETYPE] = typ
     EI[N, EPART] = part
-    EI[N, ECNT] = G[part, CNT] if part >= 0 else 0
+    EI[N, ECNT] = int(D[part, CNT]) if part >= 0 else 0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -437,7 +440,7 @@ def _piston_check(i, t, D, G, et, EI, P, Q, S, I):
         et[N] = tt
         EI[N, ETYPE] = EV_PDISK
         EI[N, EPART] = i
-        EI[N, ECNT] = G[i, CNT]
+        EI[N, ECNT] = int(D[i, CNT])
         return True
     return False
 
@@ -478,7 +481,7 @@ def sort_by_cell(D, G, perm, P, Q):
 
 
 @njit(**NO_NRT)
-def rebuild(D, G, et, EI, head, hh, hb, bt, P, Q, S, I):
+def rebuild(D, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I):
     """Rebuild cells, energies and all events from the disks' positions (all at S_T)."""
     N = Q[Q_N]
     m = P[P_M]
@@ -488,7 +491,7 @@ def rebuild(D, G, et, EI, head, hh, hb, bt, P, Q, S, I):
     ke1 = 0.0
     ke2 = 0.0
     for i in range(N):
-        G[i, CNT] = 0
+        D[i, CNT] = 0.0
         _cell_insert(i, _cell_index(D[i, RX], D[i, RY], G[i, SIDE], P, Q), D, G, head)
         e = 0.5 * m * (D[i, VX] * D[i, VX] + D[i, VY] * D[i, VY])
         if G[i, SIDE] == 0:
@@ -499,7 +502,7 @@ def rebuild(D, G, et, EI, head, hh, hb, bt, P, Q, S, I):
     S[S_KE2] = ke2
     I[I_PCNT] = 0
     for i in range(N):
-        predict(i, t, -1, D, G, et, EI, head, P, Q, S)
+        predict(i, t, -1, D, G, GF, et, EI, head, P, Q, S)
     S[S_XZ] = _piston_at(t, S, P)[0]
     _set_zone(S, P, Q, I)
     piston_full(t, D, G, et, EI, head, P, Q, S, I)
@@ -612,8 +615,8 @@ def _collide_disks(i, j, t, D, G, P, Q, S, I):
     else:
         S[S_EDISS] += disk_disk_loss(gn, alpha, m)
     I[I_COLL] += 1
-    G[i, CNT] += 1
-    G[j, CNT] += 1
+    D[i, CNT] += 1.0
+    D[j, CNT] += 1.0
     D[i, TLAST] = t
     D[j, TLAST] = t
 
@@ -633,7 +636,7 @@ def _hit_piston(i, t, D, G, P, Q, S, I):
     else:
         S[S_IMP2] -= m * (u - u2)
     I[I_PCOLL] += 1
-    G[i, CNT] += 1
+    D[i, CNT] += 1.0
     I[I_PCNT] += 1
     D[i, TLAST] = t
 
@@ -647,7 +650,7 @@ def _hit_wall(i, typ, t, D, G, P, I):
     elif typ == EV_WALLY:
         D[i, VY] = -D[i, VY]
         I[I_WCOLL] += 1
-    G[i, CNT] += 1
+    D[i, CNT] += 1.0
     D[i, TLAST] = t
 
 
@@ -673,7 +676,7 @@ def _cross_cell(i, D, G, EI, head, Q, I):
 
 # ============================================================================ the block loop
 @njit(**NO_NRT)
-def run_block(D, G, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt, out, outi,
+def run_block(D, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt, out, outi,
               budget):
     """Run events until a block boundary; return a status code (ST_*).
 
@@ -742,7 +745,7 @@ def run_block(D, G, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt, ou
             typ = EI[N, ETYPE]
             if typ == EV_PDISK:
                 i = EI[N, EPART]
-                if G[i, CNT] == EI[N, ECNT]:
+                if D[i, CNT] == EI[N, ECNT]:
                     _advance_piston(te, S, P)
                     _advance(i, te, D)
                     _hit_piston(i, te, D, G, P, Q, S, I)
@@ -764,7 +767,7 @@ def run_block(D, G, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt, ou
             p1 = i
             if typ == EV_DISK:
                 j = EI[i, EPART]
-                if G[j, CNT] != EI[i, ECNT]:
+                if D[j, CNT] != EI[i, ECNT]:
                     I[I_NSTALE] += 1
                 else:
                     _advance(j, te, D)
@@ -780,7 +783,7 @@ def run_block(D, G, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt, ou
                 else:
                     S[S_IMP2] -= 2.0 * P[P_M] * u
                 I[I_PCOLL] += 1
-                G[i, CNT] += 1
+                D[i, CNT] += 1.0
                 D[i, TLAST] = te
             else:
                 _hit_wall(i, typ, te, D, G, P, I)
@@ -790,7 +793,7 @@ def run_block(D, G, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt, ou
             idx = p1 if k == 0 else p2
             if idx < 0:
                 continue
-            predict(idx, te, scan1 if k == 0 else -1, D, G, et, EI, head, P, Q, S)
+            predict(idx, te, scan1 if k == 0 else -1, D, G, GF, et, EI, head, P, Q, S)
             queue_update(idx, et, hh, hb, bt)
             if not fixed and not rescan_piston:
                 if _piston_check(idx, te, D, G, et, EI, P, Q, S, I):

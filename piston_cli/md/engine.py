@@ -197,7 +197,13 @@ class _Engine:
         self.perm = np.arange(N, dtype=np.int64)  # engine index -> writer's disk index
         self.et = np.full(N + 1, np.inf)
         self.EI = self.G
-        self.GF = self.G.view(np.float64)  # the float column of G (kernel.CT)
+        # the kernels take the rows flat (row i at [i * 8, i * 8 + 8): a constant stride instead
+        # of a multiply by the row length in every address of the neighbour scan's chain) and
+        # through views of other types: DI the int column of D (LNK), GF the float one of G (CT)
+        self.Df = self.D.reshape(-1)
+        self.DI = self.Df.view(np.int64)
+        self.Gf = self.G.reshape(-1)
+        self.GF = self.Gf.view(np.float64)
         self.head = np.full((2, self.cell_cap), -1, np.int64)
         self.hh, self.hb, self.bt = event_queue.allocate(N + 1, _aligned_zeros)
         P = np.zeros(K.NP)
@@ -275,23 +281,23 @@ class _Engine:
 
     def rebuild(self) -> None:
         self.set_grids()
-        K.sort_by_cell(self.D, self.G, self.perm, self.P, self.Q)
-        K.rebuild(self.D, self.G, self.GF, self.et, self.EI, self.head, self.hh, self.hb, self.bt,
+        K.sort_by_cell(self.Df, self.Gf, self.perm, self.P, self.Q)
+        K.rebuild(self.Df, self.DI, self.Gf, self.GF, self.et, self.Gf, self.head, self.hh, self.hb, self.bt,
                   self.P, self.Q, self.S, self.I)
         self.I[K.I_SYNC_N0] = self.I[K.I_EVENTS]
 
     def advance_all(self) -> None:
-        K.advance_all(self.D, self.P, self.Q, self.S)
+        K.advance_all(self.Df, self.P, self.Q, self.S)
 
     def run_block(self, times, snaps, budget: int) -> int:
-        return int(K.run_block(self.D, self.G, self.GF, self.et, self.EI, self.head, self.hh, self.hb, self.bt,
+        return int(K.run_block(self.Df, self.DI, self.Gf, self.GF, self.et, self.Gf, self.head, self.hh, self.hb, self.bt,
                                self.P, self.Q, self.S, self.I, times, snaps, self.outt, self.out,
                                self.outi, budget))
 
     def positions(self, t_abs: float):
         N = self.N
         x, y, vx, vy = (np.empty(N) for _ in range(4))
-        K.positions_at(t_abs, self.D, self.S, self.Q, x, y, vx, vy)
+        K.positions_at(t_abs, self.Df, self.S, self.Q, x, y, vx, vy)
         pos = np.empty((N, 2))
         vel = np.empty((N, 2))
         pos[self.perm, 0] = x

@@ -42,7 +42,7 @@ import math
 import numpy as np
 from numba import njit
 
-from piston_cli.md.prefetch import prefetch_row
+from piston_cli.md.prefetch import prefetch
 from piston_cli.md.queue import queue_build, queue_runner_up, queue_top, queue_update
 from piston_cli.md.rules import disk_disk, disk_disk_loss, disk_piston, gap_time, pair_time_below
 
@@ -135,27 +135,27 @@ def _cell_index(x, y, s, P, Q):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _cell_insert(i, c, D, G, head):
-    s = G[i, SIDE]
-    D[i, LNK] = head[s, c]
+def _cell_insert(i, c, DI, G, head):
+    s = G[i * NG + SIDE]
+    DI[i * ND + LNK] = head[s, c]
     head[s, c] = i
-    G[i, CELL] = c
+    G[i * NG + CELL] = c
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _cell_remove(i, D, G, head):
+def _cell_remove(i, DI, G, head):
     # singly linked: walk the (short, ~1 disk) list to i's predecessor
-    s = G[i, SIDE]
-    c = G[i, CELL]
+    s = G[i * NG + SIDE]
+    c = G[i * NG + CELL]
     j = head[s, c]
-    n = int(D[i, LNK])
+    n = DI[i * ND + LNK]
     if j == i:
         head[s, c] = n
         return
     while j >= 0:
-        k = int(D[j, LNK])
+        k = DI[j * ND + LNK]
         if k == i:
-            D[j, LNK] = n
+            DI[j * ND + LNK] = n
             return
         j = k
 
@@ -163,49 +163,49 @@ def _cell_remove(i, D, G, head):
 # ============================================================================ predictions
 @njit(cache=True, inline="always", error_model="numpy")
 def _advance(i, t, D):
-    dt = t - D[i, TL]
-    D[i, RX] += D[i, VX] * dt
-    D[i, RY] += D[i, VY] * dt
-    D[i, TL] = t
+    dt = t - D[i * ND + TL]
+    D[i * ND + RX] += D[i * ND + VX] * dt
+    D[i * ND + RY] += D[i * ND + VY] * dt
+    D[i * ND + TL] = t
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _scan_cell(i, j, t, x, y, u, w, sigma2, best, bj, D):
+def _scan_cell(i, j, t, x, y, u, w, sigma2, best, bj, D, DI):
     """Best collision of disk i (at (x, y) at time t) with the list of disks starting at j."""
     while j >= 0:
         if j != i:
-            dtj = t - D[j, TL]
-            dx = x - (D[j, RX] + D[j, VX] * dtj)
-            dy = y - (D[j, RY] + D[j, VY] * dtj)
-            tt = pair_time_below(dx, dy, u - D[j, VX], w - D[j, VY], sigma2, best)
+            dtj = t - D[j * ND + TL]
+            dx = x - (D[j * ND + RX] + D[j * ND + VX] * dtj)
+            dy = y - (D[j * ND + RY] + D[j * ND + VY] * dtj)
+            tt = pair_time_below(dx, dy, u - D[j * ND + VX], w - D[j * ND + VY], sigma2, best)
             if tt < best:
                 best = tt
                 bj = j
-        j = int(D[j, LNK])
+        j = DI[j * ND + LNK]
     return best, bj
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def predict(i, t, scan, D, G, GF, et, EI, head, P, Q, S):
-    """New event of disk i, which is at time t (D[i, TL] == t).
+def predict(i, t, scan, D, DI, G, GF, et, EI, head, P, Q, S):
+    """New event of disk i, which is at time t (D[i * ND + TL] == t).
 
     scan = -1: full prediction (all 9 neighbour cells); scan = 0..3: the disk just crossed into
     its cell in direction scan, only the newly adjacent cells are scanned and the cached best
-    collision (GF[i, CT], G[i, CP], G[i, CC]) is kept.
+    collision (GF[i * NG + CT], G[i * NG + CP], G[i * NG + CC]) is kept.
     """
     sigma = P[P_SIGMA]
     h = 0.5 * sigma
     sigma2 = sigma * sigma
-    side = G[i, SIDE]
+    side = G[i * NG + SIDE]
     nx = Q[Q_NX + side]
     ny = Q[Q_NY + side]
     wx = P[P_WX + side]
     wy = P[P_WY + side]
-    x = D[i, RX]
-    y = D[i, RY]
-    u = D[i, VX]
-    w = D[i, VY]
-    c = G[i, CELL]
+    x = D[i * ND + RX]
+    y = D[i * ND + RY]
+    u = D[i * ND + VX]
+    w = D[i * ND + VY]
+    c = G[i * NG + CELL]
     cx = c // ny
     cy = c - cx * ny
 
@@ -213,9 +213,9 @@ def predict(i, t, scan, D, G, GF, et, EI, head, P, Q, S):
     if scan >= 0:
         # the cached best candidate stands for the whole old neighbourhood only while its partner
         # is unchanged; otherwise the runner-up candidates are unknown: scan everything
-        bj = G[i, CP]
-        if bj < 0 or D[bj, CNT] != G[i, CC]:
-            if not (bj < 0 and GF[i, CT] == INF):
+        bj = G[i * NG + CP]
+        if bj < 0 or D[bj * ND + CNT] != G[i * NG + CC]:
+            if not (bj < 0 and GF[i * NG + CT] == INF):
                 scan = -1
     if scan < 0:
         best = INF
@@ -224,45 +224,45 @@ def predict(i, t, scan, D, G, GF, et, EI, head, P, Q, S):
         # then overlap instead of waiting for each other behind the data-dependent loop exits
         for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
             for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                prefetch_row(D, max(head[side, ix * ny + iy], 0))
+                prefetch(D, max(head[side, ix * ny + iy], 0) * ND)
         for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
             for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
                 best, bj = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
-                                      best, bj, D)
+                                      best, bj, D, DI)
         bt = t + best
-        bc = int(D[bj, CNT]) if bj >= 0 else 0
+        bc = int(D[bj * ND + CNT]) if bj >= 0 else 0
     else:
-        bj = G[i, CP]
-        bc = G[i, CC]
-        best = GF[i, CT] - t if bj >= 0 else INF
+        bj = G[i * NG + CP]
+        bc = G[i * NG + CC]
+        best = GF[i * NG + CT] - t if bj >= 0 else INF
         if scan < 2:
             ix = cx + 1 if scan == 0 else cx - 1
             if 0 <= ix < nx:
                 for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
                     b2, j2 = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
-                                        best, -1, D)
+                                        best, -1, D, DI)
                     if j2 >= 0:
                         best = b2
                         bj = j2
-                        bc = int(D[j2, CNT])
+                        bc = int(D[j2 * ND + CNT])
         else:
             iy = cy + 1 if scan == 2 else cy - 1
             if 0 <= iy < ny:
                 for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
                     b2, j2 = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
-                                        best, -1, D)
+                                        best, -1, D, DI)
                     if j2 >= 0:
                         best = b2
                         bj = j2
-                        bc = int(D[j2, CNT])
+                        bc = int(D[j2 * ND + CNT])
         bt = t + best
     if bj >= 0:
-        GF[i, CT] = bt
-        G[i, CP] = bj
-        G[i, CC] = bc
+        GF[i * NG + CT] = bt
+        G[i * NG + CP] = bj
+        G[i * NG + CC] = bc
     else:
-        GF[i, CT] = INF
-        G[i, CP] = -1
+        GF[i * NG + CT] = INF
+        G[i * NG + CP] = -1
         bt = INF
     tbest = bt - t
     typ = EV_DISK if bj >= 0 else EV_NONE
@@ -332,12 +332,12 @@ def predict(i, t, scan, D, G, GF, et, EI, head, P, Q, S):
 
     if typ == EV_DISK:
         et[i] = bt
-        EI[i, EPART] = bj
-        EI[i, ECNT] = bc
+        EI[i * NG + EPART] = bj
+        EI[i * NG + ECNT] = bc
     else:
         et[i] = t + tbest if typ != EV_NONE else INF
-        EI[i, EPART] = part
-    EI[i, ETYPE] = typ
+        EI[i * NG + EPART] = part
+    EI[i * NG + ETYPE] = typ
 
 
 # ============================================================================ piston
@@ -361,10 +361,10 @@ def _advance_piston(t, S, P):
 def _contact_time(i, t, X, V, D, G, P):
     """Time from t until disk i touches the piston (at X, V at time t); inf if never."""
     h = 0.5 * P[P_SIGMA]
-    xi = D[i, RX] + D[i, VX] * (t - D[i, TL])
-    if G[i, SIDE] == 0:
-        return gap_time(X - xi - h, V - D[i, VX], P[P_ACC])
-    return gap_time(xi - X - h, D[i, VX] - V, -P[P_ACC])
+    xi = D[i * ND + RX] + D[i * ND + VX] * (t - D[i * ND + TL])
+    if G[i * NG + SIDE] == 0:
+        return gap_time(X - xi - h, V - D[i * ND + VX], P[P_ACC])
+    return gap_time(xi - X - h, D[i * ND + VX] - V, -P[P_ACC])
 
 
 @njit(**NO_NRT)
@@ -382,13 +382,13 @@ def _set_zone(S, P, Q, I):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def piston_full(t, D, G, et, EI, head, P, Q, S, I):
+def piston_full(t, D, DI, G, et, EI, head, P, Q, S, I):
     """Re-predict the piston's event from scratch (its zone, walls and zone disks) at time t;
     the caller restores the queue (queue_update of particle N)."""
     N = Q[Q_N]
     if Q[Q_FIXED] != 0:
         et[N] = INF
-        EI[N, ETYPE] = EV_NONE
+        EI[N * NG + ETYPE] = EV_NONE
         return
     I[I_NZONE] += 1
     X, V = _piston_at(t, S, P)
@@ -418,19 +418,19 @@ def piston_full(t, D, G, et, EI, head, P, Q, S, I):
                     best = tt
                     typ = EV_PDISK
                     part = i
-                i = int(D[i, LNK])
+                i = DI[i * ND + LNK]
     et[N] = t + best
-    EI[N, ETYPE] = typ
-    EI[N, EPART] = part
-    EI[N, ECNT] = int(D[part, CNT]) if part >= 0 else 0
+    EI[N * NG + ETYPE] = typ
+    EI[N * NG + EPART] = part
+    EI[N * NG + ECNT] = int(D[part * ND + CNT]) if part >= 0 else 0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _piston_check(i, t, D, G, et, EI, P, Q, S, I):
     """After disk i changed (at time t): make it the piston's event if it hits first (the
     caller restores the queue for particle N). Returns True if the piston's event changed."""
-    s = G[i, SIDE]
-    cx = G[i, CELL] // Q[Q_NY + s]
+    s = G[i * NG + SIDE]
+    cx = G[i * NG + CELL] // Q[Q_NY + s]
     if cx < I[I_ZC0 + s] or cx > I[I_ZC1 + s]:
         return False
     X, V = _piston_at(t, S, P)
@@ -438,9 +438,9 @@ def _piston_check(i, t, D, G, et, EI, P, Q, S, I):
     N = Q[Q_N]
     if tt < et[N]:
         et[N] = tt
-        EI[N, ETYPE] = EV_PDISK
-        EI[N, EPART] = i
-        EI[N, ECNT] = int(D[i, CNT])
+        EI[N * NG + ETYPE] = EV_PDISK
+        EI[N * NG + EPART] = i
+        EI[N * NG + ECNT] = int(D[i * ND + CNT])
         return True
     return False
 
@@ -458,8 +458,8 @@ def sort_by_cell(D, G, perm, P, Q):
     start = np.zeros(n0 + n1 + 1, np.int64)
     key = np.empty(N, np.int64)
     for i in range(N):
-        s = G[i, SIDE]
-        k = _cell_index(D[i, RX], D[i, RY], s, P, Q) + (n0 if s == 1 else 0)
+        s = G[i * NG + SIDE]
+        k = _cell_index(D[i * ND + RX], D[i * ND + RY], s, P, Q) + (n0 if s == 1 else 0)
         key[i] = k
         start[k + 1] += 1
     for k in range(n0 + n1):
@@ -470,18 +470,20 @@ def sort_by_cell(D, G, perm, P, Q):
         order[start[k]] = i
         start[k] += 1
     D2 = D.copy()
-    side = G[:, SIDE].copy()
+    side = np.empty(N, np.int64)
+    for i in range(N):
+        side[i] = G[i * NG + SIDE]
     perm2 = perm.copy()
     for k in range(N):
         i = order[k]
         for c in range(ND):
-            D[k, c] = D2[i, c]
-        G[k, SIDE] = side[i]
+            D[k * ND + c] = D2[i * ND + c]
+        G[k * NG + SIDE] = side[i]
         perm[k] = perm2[i]
 
 
 @njit(**NO_NRT)
-def rebuild(D, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I):
+def rebuild(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I):
     """Rebuild cells, energies and all events from the disks' positions (all at S_T)."""
     N = Q[Q_N]
     m = P[P_M]
@@ -491,10 +493,10 @@ def rebuild(D, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I):
     ke1 = 0.0
     ke2 = 0.0
     for i in range(N):
-        D[i, CNT] = 0.0
-        _cell_insert(i, _cell_index(D[i, RX], D[i, RY], G[i, SIDE], P, Q), D, G, head)
-        e = 0.5 * m * (D[i, VX] * D[i, VX] + D[i, VY] * D[i, VY])
-        if G[i, SIDE] == 0:
+        D[i * ND + CNT] = 0.0
+        _cell_insert(i, _cell_index(D[i * ND + RX], D[i * ND + RY], G[i * NG + SIDE], P, Q), DI, G, head)
+        e = 0.5 * m * (D[i * ND + VX] * D[i * ND + VX] + D[i * ND + VY] * D[i * ND + VY])
+        if G[i * NG + SIDE] == 0:
             ke1 += e
         else:
             ke2 += e
@@ -502,10 +504,10 @@ def rebuild(D, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I):
     S[S_KE2] = ke2
     I[I_PCNT] = 0
     for i in range(N):
-        predict(i, t, -1, D, G, GF, et, EI, head, P, Q, S)
+        predict(i, t, -1, D, DI, G, GF, et, EI, head, P, Q, S)
     S[S_XZ] = _piston_at(t, S, P)[0]
     _set_zone(S, P, Q, I)
-    piston_full(t, D, G, et, EI, head, P, Q, S, I)
+    piston_full(t, D, DI, G, et, EI, head, P, Q, S, I)
     queue_build(et, hh, hb, bt)
 
 
@@ -516,8 +518,8 @@ def advance_all(D, P, Q, S):
     t = S[S_T]
     for i in range(N):
         _advance(i, t, D)
-        D[i, TL] = 0.0
-        D[i, TLAST] -= t
+        D[i * ND + TL] = 0.0
+        D[i * ND + TLAST] -= t
     _advance_piston(t, S, P)
     S[S_TP] = 0.0
     S[S_TBASE] += t
@@ -576,12 +578,12 @@ def _stop_check(S, P, Q, I):
 # ============================================================================ events
 @njit(cache=True, inline="always", error_model="numpy")
 def _ke(i, D, m):
-    return 0.5 * m * (D[i, VX] * D[i, VX] + D[i, VY] * D[i, VY])
+    return 0.5 * m * (D[i * ND + VX] * D[i * ND + VX] + D[i * ND + VY] * D[i * ND + VY])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _add_ke(i, de, G, S):
-    if G[i, SIDE] == 0:
+    if G[i * NG + SIDE] == 0:
         S[S_KE1] += de
     else:
         S[S_KE2] += de
@@ -592,21 +594,21 @@ def _collide_disks(i, j, t, D, G, P, Q, S, I):
     """Disk-disk collision of i and j, both at time t (TC model: elastic if either collided less
     than tc ago)."""
     m = P[P_M]
-    dx = D[i, RX] - D[j, RX]
-    dy = D[i, RY] - D[j, RY]
+    dx = D[i * ND + RX] - D[j * ND + RX]
+    dy = D[i * ND + RY] - D[j * ND + RY]
     r = math.sqrt(dx * dx + dy * dy)
     nx = dx / r
     ny = dy / r
     tc = P[P_TC]
-    elastic = (t - D[i, TLAST] < tc) or (t - D[j, TLAST] < tc)
+    elastic = (t - D[i * ND + TLAST] < tc) or (t - D[j * ND + TLAST] < tc)
     alpha = 1.0 if elastic else P[P_ALPHA]
     ei = _ke(i, D, m)
     ej = _ke(j, D, m)
-    a, b, c, d, gn = disk_disk(D[i, VX], D[i, VY], D[j, VX], D[j, VY], nx, ny, alpha)
-    D[i, VX] = a
-    D[i, VY] = b
-    D[j, VX] = c
-    D[j, VY] = d
+    a, b, c, d, gn = disk_disk(D[i * ND + VX], D[i * ND + VY], D[j * ND + VX], D[j * ND + VY], nx, ny, alpha)
+    D[i * ND + VX] = a
+    D[i * ND + VY] = b
+    D[j * ND + VX] = c
+    D[j * ND + VY] = d
     _add_ke(i, _ke(i, D, m) - ei, G, S)
     _add_ke(j, _ke(j, D, m) - ej, G, S)
     if elastic:
@@ -615,52 +617,52 @@ def _collide_disks(i, j, t, D, G, P, Q, S, I):
     else:
         S[S_EDISS] += disk_disk_loss(gn, alpha, m)
     I[I_COLL] += 1
-    D[i, CNT] += 1.0
-    D[j, CNT] += 1.0
-    D[i, TLAST] = t
-    D[j, TLAST] = t
+    D[i * ND + CNT] += 1.0
+    D[j * ND + CNT] += 1.0
+    D[i * ND + TLAST] = t
+    D[j * ND + TLAST] = t
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _hit_piston(i, t, D, G, P, Q, S, I):
     """Disk i hits the moving piston at time t (piston advanced to t)."""
     m = P[P_M]
-    u = D[i, VX]
+    u = D[i * ND + VX]
     e0 = _ke(i, D, m)
     u2, V2 = disk_piston(u, S[S_V], m, P[P_MP])
-    D[i, VX] = u2
+    D[i * ND + VX] = u2
     S[S_V] = V2
     _add_ke(i, _ke(i, D, m) - e0, G, S)
-    if G[i, SIDE] == 0:
+    if G[i * NG + SIDE] == 0:
         S[S_IMP1] += m * (u - u2)
     else:
         S[S_IMP2] -= m * (u - u2)
     I[I_PCOLL] += 1
-    D[i, CNT] += 1.0
+    D[i * ND + CNT] += 1.0
     I[I_PCNT] += 1
-    D[i, TLAST] = t
+    D[i * ND + TLAST] = t
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _hit_wall(i, typ, t, D, G, P, I):
     """Disk i hits a box wall or the fixed piston at time t."""
     if typ == EV_WALLX:
-        D[i, VX] = -D[i, VX]
+        D[i * ND + VX] = -D[i * ND + VX]
         I[I_WCOLL] += 1
     elif typ == EV_WALLY:
-        D[i, VY] = -D[i, VY]
+        D[i * ND + VY] = -D[i * ND + VY]
         I[I_WCOLL] += 1
-    D[i, CNT] += 1.0
-    D[i, TLAST] = t
+    D[i * ND + CNT] += 1.0
+    D[i * ND + TLAST] = t
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _cross_cell(i, D, G, EI, head, Q, I):
-    """Disk i crosses into the neighbouring cell in direction EI[i, EPART]; returns it."""
+def _cross_cell(i, DI, G, EI, head, Q, I):
+    """Disk i crosses into the neighbouring cell in direction EI[i * NG + EPART]; returns it."""
     I[I_NCROSS] += 1
-    dirn = EI[i, EPART]
-    c = G[i, CELL]
-    ny = Q[Q_NY + G[i, SIDE]]
+    dirn = EI[i * NG + EPART]
+    c = G[i * NG + CELL]
+    ny = Q[Q_NY + G[i * NG + SIDE]]
     if dirn == 0:
         c2 = c + ny
     elif dirn == 1:
@@ -669,14 +671,14 @@ def _cross_cell(i, D, G, EI, head, Q, I):
         c2 = c + 1
     else:
         c2 = c - 1
-    _cell_remove(i, D, G, head)
-    _cell_insert(i, c2, D, G, head)
+    _cell_remove(i, DI, G, head)
+    _cell_insert(i, c2, DI, G, head)
     return dirn
 
 
 # ============================================================================ the block loop
 @njit(**NO_NRT)
-def run_block(D, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt, out, outi,
+def run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt, out, outi,
               budget):
     """Run events until a block boundary; return a status code (ST_*).
 
@@ -732,8 +734,8 @@ def run_block(D, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt
         # ---- one event: its own update (first request the rows of the likely next event's
         #      particle: at large N they come from DRAM and would otherwise be waited for)
         nxt = queue_runner_up(hh, hb)
-        prefetch_row(D, min(nxt, N - 1))
-        prefetch_row(G, nxt)
+        prefetch(D, min(nxt, N - 1) * ND)
+        prefetch(G, nxt * NG)
         S[S_T] = te
         p1 = -1  # disks to re-predict
         p2 = -1
@@ -742,10 +744,10 @@ def run_block(D, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt
         piston_moved = False  # the piston's event time changed: restore the queue for it
         if top == N:
             rescan_piston = True
-            typ = EI[N, ETYPE]
+            typ = EI[N * NG + ETYPE]
             if typ == EV_PDISK:
-                i = EI[N, EPART]
-                if D[i, CNT] == EI[N, ECNT]:
+                i = EI[N * NG + EPART]
+                if D[i * ND + CNT] == EI[N * NG + ECNT]:
                     _advance_piston(te, S, P)
                     _advance(i, te, D)
                     _hit_piston(i, te, D, G, P, Q, S, I)
@@ -762,29 +764,29 @@ def run_block(D, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt
                     _set_zone(S, P, Q, I)
         else:
             i = top
-            typ = EI[i, ETYPE]
+            typ = EI[i * NG + ETYPE]
             _advance(i, te, D)
             p1 = i
             if typ == EV_DISK:
-                j = EI[i, EPART]
-                if D[j, CNT] != EI[i, ECNT]:
+                j = EI[i * NG + EPART]
+                if D[j * ND + CNT] != EI[i * NG + ECNT]:
                     I[I_NSTALE] += 1
                 else:
                     _advance(j, te, D)
                     _collide_disks(i, j, te, D, G, P, Q, S, I)
                     p2 = j
             elif typ == EV_CELL:
-                scan1 = _cross_cell(i, D, G, EI, head, Q, I)
+                scan1 = _cross_cell(i, DI, G, EI, head, Q, I)
             elif typ == EV_FPISTON:
-                u = D[i, VX]
-                D[i, VX] = -u
-                if G[i, SIDE] == 0:
+                u = D[i * ND + VX]
+                D[i * ND + VX] = -u
+                if G[i * NG + SIDE] == 0:
                     S[S_IMP1] += 2.0 * P[P_M] * u
                 else:
                     S[S_IMP2] -= 2.0 * P[P_M] * u
                 I[I_PCOLL] += 1
-                D[i, CNT] += 1.0
-                D[i, TLAST] = te
+                D[i * ND + CNT] += 1.0
+                D[i * ND + TLAST] = te
             else:
                 _hit_wall(i, typ, te, D, G, P, I)
 
@@ -793,13 +795,13 @@ def run_block(D, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt
             idx = p1 if k == 0 else p2
             if idx < 0:
                 continue
-            predict(idx, te, scan1 if k == 0 else -1, D, G, GF, et, EI, head, P, Q, S)
+            predict(idx, te, scan1 if k == 0 else -1, D, DI, G, GF, et, EI, head, P, Q, S)
             queue_update(idx, et, hh, hb, bt)
             if not fixed and not rescan_piston:
                 if _piston_check(idx, te, D, G, et, EI, P, Q, S, I):
                     piston_moved = True
         if rescan_piston:
-            piston_full(te, D, G, et, EI, head, P, Q, S, I)
+            piston_full(te, D, DI, G, et, EI, head, P, Q, S, I)
             piston_moved = True
         if piston_moved and not fixed:
             queue_update(N, et, hh, hb, bt)
@@ -831,8 +833,8 @@ def positions_at(t_abs, D, S, Q, outx, outy, outvx, outvy):
     """Positions (and velocities) of all disks at absolute time t_abs (no state change)."""
     t = t_abs - S[S_TBASE]
     for i in range(Q[Q_N]):
-        dt = t - D[i, TL]
-        outx[i] = D[i, RX] + D[i, VX] * dt
-        outy[i] = D[i, RY] + D[i, VY] * dt
-        outvx[i] = D[i, VX]
-        outvy[i] = D[i, VY]
+        dt = t - D[i * ND + TL]
+        outx[i] = D[i * ND + RX] + D[i * ND + VX] * dt
+        outy[i] = D[i * ND + RY] + D[i * ND + VY] * dt
+        outvx[i] = D[i * ND + VX]
+        outvy[i] = D[i * ND + VY]

@@ -22,8 +22,9 @@ def _check(et, hh, hb, bt):
     assert et[idx] == t
     # every block's minimum and the heap order
     nb = hb.shape[0]
+    bsh = int(hh[Q.BSH_AT])
     for b in range(nb):
-        lo, hi = b << Q.BSH, min((b + 1) << Q.BSH, et.size)
+        lo, hi = b << bsh, min((b + 1) << bsh, et.size)
         assert bt[b] == et[lo:hi].min()
         assert et[hb[b, Q.ARG]] == bt[b]
         k = hb[b, Q.SLOT]
@@ -33,11 +34,12 @@ def _check(et, hh, hb, bt):
             assert hh[2 * (p + Q.HOFF)] <= bt[b]
 
 
-@pytest.mark.parametrize("n", [1, 2, 31, 32, 33, 257, 1000])
-def test_random_updates_keep_the_minimum(n):
+@pytest.mark.parametrize("bsh", [4, 5])
+@pytest.mark.parametrize("n", [1, 2, 15, 16, 17, 31, 32, 33, 257, 1000])
+def test_random_updates_keep_the_minimum(n, bsh):
     rng = np.random.default_rng(n)
     et = rng.exponential(size=n)
-    hh, hb, bt = Q.allocate(n, _zeros)
+    hh, hb, bt = Q.allocate(n, _zeros, bsh)
     Q.queue_build(et, hh, hb, bt)
     _check(et, hh, hb, bt)
     for step in range(3000):
@@ -78,7 +80,7 @@ def test_runner_up_is_the_second_block_minimum():
     hh, hb, bt = Q.allocate(n, _zeros)
     Q.queue_build(et, hh, hb, bt)
     top, _ = Q.queue_top(hh, hb)
-    b_top = top >> Q.BSH
+    b_top = top >> int(hh[Q.BSH_AT])
     others = [b for b in range(hb.shape[0]) if b != b_top]
     b2 = min(others, key=lambda b: bt[b])
     assert Q.queue_runner_up(hh, hb) == hb[b2, Q.ARG]
@@ -88,9 +90,9 @@ def test_rescan_that_finds_a_lower_pending_time_moves_the_block_up():
     """The block's minimum rises (its particle was re-queued later) while another particle of
     the block already got an earlier time that is not queued yet: the rescan finds that lower
     time and the block must move up the heap, not down."""
-    n = 4 << Q.BSH
+    n = 4 << 5
     et = np.arange(n, dtype=float) + 10.0  # block 0 earliest, block 3 latest (a leaf)
-    hh, hb, bt = Q.allocate(n, _zeros)
+    hh, hb, bt = Q.allocate(n, _zeros, 5)
     Q.queue_build(et, hh, hb, bt)
     b = 3
     a = hb[b, Q.ARG]

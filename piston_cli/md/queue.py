@@ -3,8 +3,9 @@
 Every particle k = 0..N (N is the piston) owns one event at time ``et[k]``. The queue is two
 levels deep:
 
-* the particles are split into blocks of ``B = 2**BSH`` consecutive indices; each block keeps its
-  earliest time ``bt[b]`` and the particle that has it ``hb[b, ARG]``;
+* the particles are split into blocks of ``B = 2**bsh`` consecutive indices (bsh from
+  :func:`block_shift`, stored in ``hh[0]``); each block keeps its earliest time ``bt[b]`` and the
+  particle that has it ``hb[b, ARG]``;
 * an indexed 8-ary min-heap orders the blocks by ``bt`` (``hh``: (time, block) pairs
   interleaved in one float array, ``hb[b, SLOT]`` the slot of block b).
 
@@ -38,21 +39,33 @@ _OPTS = dict(cache=True, error_model="numpy", _nrt=False)
 HOFF = 3
 HSH = 3
 HAR = 1 << HSH
-#: particles per block: 2**BSH
-BSH = 5
 SLOT, ARG = 0, 1
+#: hh[BSH_AT] holds the block shift (hh[0:2 HOFF] are not heap slots)
+BSH_AT = 0
 
 
-def n_blocks(n: int) -> int:
-    """Blocks for n particles."""
-    return (n + (1 << BSH) - 1) >> BSH
+def block_shift(n: int) -> int:
+    """log2 of the block length for n particles: 16 up to 2**18 particles, 32 above.
+
+    Measured (docs/performance.md): at N = 1e4 blocks of 16 are 4-5 % faster than 32 (a shorter
+    rescan; the heap over N/16 blocks is in L1 anyway), at N = 1e6 blocks of 32 are 2 % faster
+    (the heap over the blocks stays at 500 KB, inside L2); 64 is slower at N = 1e4."""
+    return 4 if n <= (1 << 18) else 5
 
 
-def allocate(n: int, aligned_zeros):
+def n_blocks(n: int, bsh: int) -> int:
+    """Blocks of 2**bsh for n particles."""
+    return (n + (1 << bsh) - 1) >> bsh
+
+
+def allocate(n: int, aligned_zeros, bsh: int | None = None):
     """(hh, hb, bt) for a queue of n particles; ``aligned_zeros(size)`` returns a 64-byte-aligned
-    float array."""
-    nb = n_blocks(n)
-    return aligned_zeros(2 * (nb + HOFF) + 8), np.zeros((nb, 2), np.int64), np.full(nb, np.inf)
+    float array; bsh: the block shift (default :func:`block_shift`)."""
+    bsh = block_shift(n) if bsh is None else bsh
+    nb = n_blocks(n, bsh)
+    hh = aligned_zeros(2 * (nb + HOFF) + 8)
+    hh[BSH_AT] = bsh
+    return hh, np.zeros((nb, 2), np.int64), np.full(nb, np.inf)
 
 
 # ------------------------------------------------------------------ heap over the blocks
@@ -119,10 +132,10 @@ def _heap_key_changed(b, hh, hb, bt):
 
 # ------------------------------------------------------------------ blocks
 @njit(**_OPTS, inline="always")
-def _block_scan(b, et, hb, bt):
-    """Recompute the minimum of block b from et."""
-    lo = b << BSH
-    hi = min(lo + (1 << BSH), et.shape[0])
+def _block_scan(b, bsh, et, hb, bt):
+    """Recompute the minimum of block b (of 2**bsh particles) from et."""
+    lo = b << bsh
+    hi = min(lo + (1 << bsh), et.shape[0])
     m = et[lo]
     a = lo
     for k in range(lo + 1, hi):
@@ -136,7 +149,8 @@ def _block_scan(b, et, hb, bt):
 @njit(**_OPTS, inline="always")
 def queue_update(idx, et, hh, hb, bt):
     """Restore the queue after et[idx] changed (either direction)."""
-    b = idx >> BSH
+    bsh = int(hh[BSH_AT])
+    b = idx >> bsh
     t = et[idx]
     if t < bt[b]:
         bt[b] = t
@@ -147,7 +161,7 @@ def queue_update(idx, et, hh, hb, bt):
         # but can be earlier if another particle of the block changed and is not re-queued yet
         # (the loop lowers the piston's event while it re-queues a disk): either direction
         t0 = bt[b]
-        _block_scan(b, et, hb, bt)
+        _block_scan(b, bsh, et, hb, bt)
         if bt[b] != t0:
             _heap_key_changed(b, hh, hb, bt)
 
@@ -178,8 +192,9 @@ def queue_runner_up(hh, hb):
 def queue_build(et, hh, hb, bt):
     """Build the queue from et (all particles)."""
     nb = hb.shape[0]
+    bsh = int(hh[BSH_AT])
     for b in range(nb):
-        _block_scan(b, et, hb, bt)
+        _block_scan(b, bsh, et, hb, bt)
         hh[2 * (b + HOFF)] = bt[b]
         hh[2 * (b + HOFF) + 1] = b
         hb[b, SLOT] = b

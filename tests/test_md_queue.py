@@ -102,3 +102,21 @@ def test_rescan_that_finds_a_lower_pending_time_moves_the_block_up():
     Q.queue_update(a + 1, et, hh, hb, bt)
     _check(et, hh, hb, bt)
     assert Q.queue_top(hh, hb) == (a + 1, 0.5)
+
+
+def test_kernel_records_the_sources_it_inlines():
+    """kernel.py must change whenever a module inlined into its cached kernels changes, or numba
+    would load a stale compiled loop (its cache only checks the defining file's timestamp)."""
+    import hashlib
+    from pathlib import Path
+
+    from piston_cli.md import kernel
+
+    here = Path(kernel.__file__).parent
+    now = {f: hashlib.sha256((here / f).read_bytes()).hexdigest()[:16] for f in kernel.INLINED_SOURCES}
+    assert now == kernel.INLINED_SOURCES, f"update kernel.INLINED_SOURCES to {now}"
+    # and the table covers every piston_cli.md module kernel.py imports from
+    src = (here / "kernel.py").read_text()
+    imported = {line.split()[1].rsplit(".", 1)[1] + ".py" for line in src.splitlines()
+                if line.startswith("from piston_cli.md.")}
+    assert imported == set(kernel.INLINED_SOURCES)

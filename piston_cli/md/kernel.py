@@ -56,6 +56,17 @@ INF = math.inf
 #: longer compile, which is the guarantee we want for the event loop anyway.
 NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 
+#: numba's cache checks only the timestamp of the file that defines a cached function, not of
+#: the modules whose functions are inlined into it: after a change to one of those, the old
+#: compiled loop would be loaded from the cache (it happened: a new queue layout ran with the
+#: old loop and crashed). Their hashes are recorded here, so changing them changes this file
+#: too; tests/test_md_queue.py fails until this table is updated.
+INLINED_SOURCES = {
+    "prefetch.py": "04ea381df7dddd9c",
+    "queue.py": "3bfe641610ed3497",
+    "rules.py": "8518a3417e7fc5fe",
+}
+
 # ---- per-disk float columns D[i, :] (one 64-byte line: what a neighbour scan reads is here,
 #      including the cell-list link LNK and the collision counter CNT, integers stored as
 #      floats, exact below 2**53: the scan's best candidate and an event's partner are checked

@@ -142,14 +142,51 @@ def bench_fig1(repeat, x0=50.0):
     return min(out)
 
 
+def steady_rate(cfg, repeat=1):
+    """Collisions per CPU second of the event loop alone: the engine is set up (arrays, initial
+    placement, first rebuild) outside the timing; the loop's sync points (advance, renumbering,
+    rebuild every engine.sync_interval events) are inside. This is the cost per collision of a
+    long run, where the O(N) setup is paid once. Returns (rate, collisions, setup CPU s)."""
+    best = (0.0, 0, 0.0)
+    for _ in range(repeat):
+        c0 = time.process_time()
+        eng = engine._Engine(cfg)
+        eng.load_state(prepare(cfg))
+        eng.rebuild()
+        c1 = time.process_time()
+        times = np.array([0.0, cfg.t_end])
+        snaps = np.zeros(0)
+        coll0 = int(eng.I[engine.K.I_COLL])
+        while True:
+            st = eng.run_block(times, snaps, 1_000_000)
+            eng.I[engine.K.I_NBUF] = 0
+            if st == engine.K.ST_SYNC:
+                eng.advance_all()
+                eng.rebuild()
+            elif st not in (engine.K.ST_BUDGET, engine.K.ST_BUFFER):
+                break
+        c2 = time.process_time()
+        coll = int(eng.I[engine.K.I_COLL]) - coll0
+        if coll / (c2 - c1) > best[0]:
+            best = (coll / (c2 - c1), coll, c1 - c0)
+        del eng
+    return best
+
+
 def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0):
-    """N = 1e6: memory and cost per collision (the O(N) setup and the rebuilds at the sync points
-    are included; with the default md.sync_events a sync comes every 8 N events, see
-    engine.sync_interval, so this run of ~1.1e7 events has the initial rebuild and one sync)."""
+    """N = 1e6: memory and cost per collision against N = 1e4 at the same density, both as a
+    whole run (bench_rate: setup and first rebuild included) and as the event loop's steady
+    state (steady_rate). With the default md.sync_events a sync comes every 8 N events (see
+    engine.sync_interval), so this run of ~1.1e7 events has the initial rebuild and one sync."""
     cfg = scene(N, eta, 1.0, t_end)
     rate, res = bench_rate("large", cfg, repeat)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"large    peak RSS {rss:.0f} MB")
+    small = steady_rate(scene(10_000, eta, 1.0, 30.0), 3)
+    big = steady_rate(cfg, repeat)
+    print(f"large    steady state (event loop incl. syncs, setup excluded): N=1e4 {small[0] / 1e6:.3f} M coll/s, "
+          f"N=1e6 {big[0] / 1e6:.3f} M coll/s (setup {big[2]:.1f} s CPU): cost per collision "
+          f"{small[0] / big[0]:.2f}x that at N=1e4")
     return rate, rss
 
 
@@ -161,10 +198,11 @@ def main(argv=None):
     # warm the numba cache
     run_in_memory(scene(200, 0.3, 0.9, 1.0))
     for name in a.names:
-        if name == "dense":
-            bench_rate("dense", scene(10_000, 0.5, 1.0, 30.0), a.repeat)
-        elif name == "dilute":
-            bench_rate("dilute", scene(10_000, 0.03, 1.0, 600.0), a.repeat)
+        if name in ("dense", "dilute"):
+            cfg = scene(10_000, 0.5, 1.0, 30.0) if name == "dense" else scene(10_000, 0.03, 1.0, 600.0)
+            bench_rate(name, cfg, a.repeat)
+            rate, coll, _ = steady_rate(cfg, a.repeat)
+            print(f"{name:8s} steady state (event loop incl. syncs, setup excluded): {rate / 1e6:.2f} M coll/s CPU")
         elif name == "cooling":
             bench_cooling(a.repeat)
         elif name == "fig1":

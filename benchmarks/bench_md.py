@@ -85,24 +85,37 @@ def bench_rate(name, cfg, repeat):
     return best, res
 
 
+def engine_for(cfg):
+    """An engine with the initial state of cfg loaded and its cells and events built."""
+    eng = engine._Engine(cfg)
+    eng.load_state(prepare(cfg))
+    eng.rebuild()
+    return eng
+
+
+def step(eng, times, snaps, budget):
+    """One run_block call without a writer (the sample buffer is dropped); a sync point is
+    handled as the engine does. Returns the block's status."""
+    st = eng.run_block(times, snaps, budget)
+    eng.I[engine.K.I_NBUF] = 0
+    if st == engine.K.ST_SYNC:
+        eng.advance_all()
+        eng.rebuild()
+    return st
+
+
 def bench_cooling(repeat, N=10_000, eta=0.5, alpha=0.9, decades=4):
     """Free cooling (fixed wall, both chambers) from T = 1 down by ``decades`` decades: the rate
     overall and in the first and the last decade of T (CPU time per block of events)."""
     cfg = scene(N, eta, alpha, 1e9)
     best = None
     for _ in range(repeat):
-        eng = engine._Engine(cfg)
-        eng.load_state(prepare(cfg))
-        eng.rebuild()
+        eng = engine_for(cfg)
         times = np.array([0.0, cfg.t_end])
         snaps = np.zeros(0)
         marks = [(time.process_time(), 0, 1.0)]  # (cpu, collisions, T)
         while True:
-            st = eng.run_block(times, snaps, 200_000)
-            eng.I[engine.K.I_NBUF] = 0
-            if st == engine.K.ST_SYNC:
-                eng.advance_all()
-                eng.rebuild()
+            step(eng, times, snaps, 200_000)
             T = 0.5 * (eng.temperatures()[0] + eng.temperatures()[1])
             marks.append((time.process_time(), int(eng.I[engine.K.I_COLL]), T))
             if T < 10.0**-decades:
@@ -150,21 +163,14 @@ def steady_rate(cfg, repeat=1):
     best = (0.0, 0, 0.0)
     for _ in range(repeat):
         c0 = time.process_time()
-        eng = engine._Engine(cfg)
-        eng.load_state(prepare(cfg))
-        eng.rebuild()
+        eng = engine_for(cfg)
         c1 = time.process_time()
         times = np.array([0.0, cfg.t_end])
         snaps = np.zeros(0)
         coll0 = int(eng.I[engine.K.I_COLL])
-        while True:
-            st = eng.run_block(times, snaps, 1_000_000)
-            eng.I[engine.K.I_NBUF] = 0
-            if st == engine.K.ST_SYNC:
-                eng.advance_all()
-                eng.rebuild()
-            elif st not in (engine.K.ST_BUDGET, engine.K.ST_BUFFER):
-                break
+        while step(eng, times, snaps, 1_000_000) in (engine.K.ST_BUDGET, engine.K.ST_BUFFER,
+                                                     engine.K.ST_SYNC):
+            pass
         c2 = time.process_time()
         coll = int(eng.I[engine.K.I_COLL]) - coll0
         if coll / (c2 - c1) > best[0]:

@@ -26,7 +26,7 @@ def _check(et, hh, hb, bt):
     for b in range(nb):
         lo, hi = b << bsh, min((b + 1) << bsh, et.size)
         assert bt[b] == et[lo:hi].min()
-        assert et[hb[b, Q.ARG]] == bt[b]
+        assert lo <= hb[b, Q.ARG] < hi and et[hb[b, Q.ARG]] == bt[b]
         k = hb[b, Q.SLOT]
         assert hh[2 * (k + Q.HOFF) + 1] == b and hh[2 * (k + Q.HOFF)] == bt[b]
         if k > 0:
@@ -56,14 +56,16 @@ def test_random_updates_keep_the_minimum(n, bsh):
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.tuples(st.integers(0, 99), st.floats(0, 3, allow_nan=False),
+@given(st.sampled_from([1, 4]),
+       st.lists(st.tuples(st.integers(0, 99), st.floats(0, 3, allow_nan=False),
                           st.integers(0, 99), st.floats(0, 3, allow_nan=False)), max_size=60))
-def test_two_pending_changes_in_one_block(ops):
+def test_two_pending_changes_in_one_block(bsh, ops):
     """Two particles change before either is updated (the loop's piston event may be lowered
-    while a disk of its block is re-queued): after both updates the queue is exact."""
+    while a disk of its block is re-queued): after both updates the queue is exact. Blocks of 2
+    give a heap of 50 blocks (two levels below the root), blocks of 16 one of 7."""
     n = 100
     et = np.linspace(1.0, 2.0, n)
-    hh, hb, bt = Q.allocate(n, _zeros)
+    hh, hb, bt = Q.allocate(n, _zeros, bsh)
     Q.queue_build(et, hh, hb, bt)
     for i, ti, j, tj in ops:
         et[i] = ti
@@ -79,11 +81,16 @@ def test_runner_up_is_the_second_block_minimum():
     et = rng.exponential(size=n)
     hh, hb, bt = Q.allocate(n, _zeros)
     Q.queue_build(et, hh, hb, bt)
-    top, _ = Q.queue_top(hh, hb)
-    b_top = top >> int(hh[Q.BSH_AT])
-    others = [b for b in range(hb.shape[0]) if b != b_top]
-    b2 = min(others, key=lambda b: bt[b])
-    assert Q.queue_runner_up(hh, hb) == hb[b2, Q.ARG]
+    for step in range(200):
+        top, t = Q.queue_top(hh, hb)
+        b_top = top >> int(hh[Q.BSH_AT])
+        others = [b for b in range(hb.shape[0]) if b != b_top]
+        b2 = min(others, key=lambda b: (bt[b], hb[b, Q.SLOT]))
+        r = Q.queue_runner_up(hh, hb)
+        b_r = r >> int(hh[Q.BSH_AT])
+        assert b_r != b_top and hb[b_r, Q.ARG] == r and bt[b_r] == bt[b2]
+        et[top] = t + rng.exponential()
+        Q.queue_update(top, et, hh, hb, bt)
 
 
 def test_rescan_that_finds_a_lower_pending_time_moves_the_block_up():
@@ -120,3 +127,23 @@ def test_kernel_records_the_sources_it_inlines():
     imported = {line.split()[1].rsplit(".", 1)[1] + ".py" for line in src.splitlines()
                 if line.startswith("from piston_cli.md.")}
     assert imported == set(kernel.INLINED_SOURCES)
+
+
+def test_prefetch_intrinsic_emits_llvm_prefetch_and_changes_nothing():
+    from numba import njit
+
+    from piston_cli.md.prefetch import prefetch
+
+    @njit(cache=False, _nrt=False)
+    def gather(A, idx):
+        s = 0.0
+        for k in range(idx.shape[0]):
+            prefetch(A, idx[k])
+            s += A[idx[k]]
+        return s
+
+    rng = np.random.default_rng(1)
+    A = rng.random(4096)
+    idx = rng.integers(0, A.size, 300)
+    assert gather(A, idx) == pytest.approx(A[idx].sum(), rel=1e-12)
+    assert "@llvm.prefetch" in gather.inspect_llvm(gather.signatures[0])

@@ -2,12 +2,15 @@
 
 Design (after Smallenburg's EDMD; measurements in docs/performance.md):
 
-* State is plain arrays. Per disk, one 64-byte row of floats ``D[i, :]`` (position, velocity,
-  local time, cell-list link, time of last collision, cached best collision time) and one of
-  ints ``G[i, :]`` (side, collision counter, cell, cached partner and its counter, and the
-  event's type, partner and partner counter: ``EI`` is the same array as ``G``, which has N + 1
-  rows, row N the piston's event).
-  Positions are stored at the disk's local time ``D[i, TL]`` and advanced lazily.
+* State is plain arrays. Per disk, one 64-byte row of floats (position, velocity, local time,
+  cell-list link, time of last collision, collision counter) and one of ints (side, cached best
+  collision time, cell, cached partner and its counter, and the event's type, partner and
+  partner counter: ``EI`` is the same array as ``G``, which has N + 1 rows, row N the piston's
+  event). The kernels take the rows flat: disk i's float row is ``D[i * ND : i * ND + ND]``, its
+  int row ``G[i * NG : i * NG + NG]``; the link (an int among the floats) is read through the
+  int64 view ``DI`` of D, the cached time (a float among the ints) through the float64 view
+  ``GF`` of G. Positions are stored at the disk's local time ``D[i * ND + TL]`` and advanced
+  lazily.
 * One event per particle (index N is the piston), in a two-level queue keyed on the event time
   ``et`` (queue.py: blocks of consecutive particles, an 8-ary heap over the blocks' minima): a
   particle's event is updated in place, there are no stale queue entries. An event
@@ -30,7 +33,10 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
   first does its own update, then one common tail re-predicts; each helper has a single call
   site there, so inlining them keeps the compiled loop (and the compile time) small.
 * ``error_model="numpy"``: a float division by zero gives inf (the contact-time formulas rely on
-  IEEE semantics) instead of a Python exception check on every division.
+  IEEE semantics) instead of a Python exception check on every division; ``_nrt=False`` (NO_NRT)
+  for the kernels that do not allocate: no reference counting in the loop.
+* Software prefetch (prefetch.py) of the likely next event's rows and of the cells a full scan
+  is about to walk.
 
 Units: lengths in sigma, masses in m, k_B = 1.
 """
@@ -62,9 +68,9 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 #: old loop and crashed). Their hashes are recorded here, so changing them changes this file
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
-    "prefetch.py": "04ea381df7dddd9c",
-    "queue.py": "3bfe641610ed3497",
-    "rules.py": "8518a3417e7fc5fe",
+    "prefetch.py": "b5bd00c55ee8e185",
+    "queue.py": "e84b41ab756b6e6d",
+    "rules.py": "7a57af7cc2b30e08",
 }
 
 # ---- per-disk float columns D[i, :] (one 64-byte line: what a neighbour scan reads is here,
@@ -745,7 +751,7 @@ def run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, 
         # ---- one event: its own update (first request the rows of the likely next event's
         #      particle: at large N they come from DRAM and would otherwise be waited for)
         nxt = queue_runner_up(hh, hb)
-        prefetch(D, min(nxt, N - 1) * ND)
+        prefetch(D, max(min(nxt, N - 1), 0) * ND)  # nxt = N is the piston: no D row
         prefetch(G, nxt * NG)
         S[S_T] = te
         p1 = -1  # disks to re-predict

@@ -1,23 +1,29 @@
 """A software prefetch for the jitted event loop (``llvm.prefetch``).
 
-The event loop knows the next event's particle before it needs its rows: once the first disk of
-an event is re-predicted the heap's root is (almost always) the next event, so its rows can be
-requested while the other disk is re-predicted. ``prefetch(A, k)`` asks for the cache line of
+The event loop can guess the next event's particle before it needs its rows: the particle of
+the runner-up block of the queue (queue.queue_runner_up) is usually the next event, so its rows
+are requested while the current event is processed; a full neighbour scan requests the first
+disk of each of its 9 cells before it walks them. ``prefetch(A, k)`` asks for the cache line of
 ``A[k]`` (read, high locality); it has no effect on the results and cannot fault (a prefetch of
 a bad address is dropped by the CPU), but the callers keep the index inside the array anyway.
+
+This module is inlined into the cached kernels of kernel.py, whose cache does not see changes
+here: after editing it, update ``kernel.INLINED_SOURCES`` (tests/test_md_queue.py prints the
+new table).
 """
 
 from __future__ import annotations
 
 from llvmlite import ir
-from numba.core import cgutils, types
+from numba.core import types
 from numba.extending import intrinsic
 
 
 @intrinsic
 def prefetch(typingctx, arr, idx):
     """Prefetch the cache line holding arr[idx] (arr a contiguous 1-d array)."""
-    if not (isinstance(arr, types.Array) and arr.ndim == 1 and isinstance(idx, types.Integer)):
+    if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.layout == "C"
+            and isinstance(idx, types.Integer)):
         return None
     sig = types.void(arr, idx)
 
@@ -29,7 +35,9 @@ def prefetch(typingctx, arr, idx):
         i8p = ir.IntType(8).as_pointer()
         i32 = ir.IntType(32)
         fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
-        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0")
+        # llvmlite mangles the overloaded name for the pointer mode of its LLVM
+        # ("llvm.prefetch.p0" with opaque pointers, "llvm.prefetch.p0i8" with typed ones)
+        fn = builder.module.declare_intrinsic("llvm.prefetch", [i8p], fnty)
         # read (0), high temporal locality (3), data cache (1)
         builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3),
                           ir.Constant(i32, 1)])

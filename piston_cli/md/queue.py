@@ -22,6 +22,10 @@ Slot k of the heap (root 0, children 8k+1..8k+8) has its key at hh[2 (k + HOFF)]
 children of a slot fill two adjacent 64-byte-aligned lines (the engine aligns hh).
 Ties are broken by position (the lower particle index in a block scan, the heap's own order
 between blocks), so the order of events is a function of the state: runs are reproducible.
+
+This module is inlined into the cached kernels of kernel.py, whose cache does not see changes
+here: after editing it, update ``kernel.INLINED_SOURCES`` (tests/test_md_queue.py prints the
+new table).
 """
 
 from __future__ import annotations

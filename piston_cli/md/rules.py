@@ -5,6 +5,10 @@ times; they touch no array. The kernel (``kernel.py``) inlines them in its event
 call them directly against the formulas.
 
 Units: lengths in sigma, masses in m, k_B = 1 (but every function takes sigma and m explicitly).
+
+This module is inlined into the cached kernels of kernel.py, whose cache does not see changes
+here: after editing it, update ``kernel.INLINED_SOURCES`` (tests/test_md_queue.py prints the
+new table).
 """
 
 from __future__ import annotations

@@ -147,3 +147,33 @@ def test_prefetch_intrinsic_emits_llvm_prefetch_and_changes_nothing():
     idx = rng.integers(0, A.size, 300)
     assert gather(A, idx) == pytest.approx(A[idx].sum(), rel=1e-12)
     assert "@llvm.prefetch" in gather.inspect_llvm(gather.signatures[0])
+
+
+def test_lookahead_prefetch_leaves_the_trajectory_unchanged():
+    """The large-N prefetch path (Q_LOOKAHEAD, on above kernel.LOOKAHEAD_N disks) forced on for a
+    small scene with a moving piston: bit-identical state and counters to the run without it."""
+    from piston_cli.config import from_dict
+    from piston_cli.md import engine, kernel as K
+
+    cfg = from_dict(dict(N1=120, N2=80, alpha=0.9, M=20.0, Lx=40.0, Ly=20.0, T1=1.0, T2=0.5,
+                         t_end=200.0, seed=4, record={"per_decade": 5}))
+    out = []
+    for flag in (0, 1):
+        eng = engine._Engine(cfg)
+        eng.load_state(engine.prepare(cfg))
+        eng.Q[K.Q_LOOKAHEAD] = flag
+        eng.rebuild()
+        times = np.array([0.0, cfg.t_end])
+        while True:
+            st = eng.run_block(times, np.zeros(0), 100_000)
+            eng.I[K.I_NBUF] = 0
+            if st == K.ST_SYNC:
+                eng.advance_all()
+                eng.rebuild()
+            elif st not in (K.ST_BUDGET, K.ST_BUFFER):
+                break
+        # compared bit for bit (D holds the integer link column as int64 bits: -1 is a NaN)
+        out.append((eng.D.view(np.int64).copy(), eng.S.copy(), eng.I.copy()))
+    assert out[0][2][K.I_COLL] > 1000 and out[0][2][K.I_PCOLL] > 10
+    for a, b in zip(out[0], out[1]):
+        assert np.array_equal(a, b)

@@ -229,6 +229,7 @@ class _Engine:
         Q[K.Q_STALL_EVENTS] = cfg.md.stall_events
         Q[K.Q_SYNC_EVENTS] = sync_interval(cfg)
         Q[K.Q_MAX_EVENTS] = cfg.stop.max_events if cfg.stop.max_events is not None else -1
+        Q[K.Q_LOOKAHEAD] = 1 if N > K.LOOKAHEAD_N else 0
         self.P, self.Q = P, Q
         self.S = np.zeros(K.NS)
         self.I = np.zeros(K.NI, np.int64)

@@ -108,6 +108,7 @@ NP = 18
 # ---- int parameters Q (cell counts per side s: Q[Q_NX + s], Q[Q_NY + s])
 Q_N, Q_N1, Q_N2, Q_FIXED, Q_STALL_EVENTS, Q_SYNC_EVENTS, Q_MAX_EVENTS = range(7)
 Q_NX, Q_NY = 7, 9  # 7, 8 and 9, 10
+Q_LOOKAHEAD = 11  # 1: prefetch the next event's partner row and cell heads (LOOKAHEAD_N)
 NQ = 12
 # ---- float state S
 S_T, S_TBASE, S_X, S_V, S_TP, S_XZ, S_KE1, S_KE2, S_EDISS, S_IMP1, S_IMP2 = range(11)
@@ -130,6 +131,10 @@ NOI = 3
 ST_BUDGET, ST_BUFFER, ST_SNAPSHOT, ST_SYNC, ST_END = 0, 1, 2, 3, 4
 ST_WALL_DISTANCE, ST_TEMPERATURE_RATIO, ST_MAX_EVENTS, ST_STALL = 5, 6, 7, 8
 
+#: above this many disks the engine sets Q[Q_LOOKAHEAD]: the loop also requests the next
+#: event's partner row and cell heads at the end of each event (N = 1e6: +5-7 % in A/B runs; at
+#: N = 1e4 the data are in L2 and it cost 3-4 %)
+LOOKAHEAD_N = 1 << 17
 #: the temperature-ratio stop is checked every this many events (and at every sample)
 TRATIO_CHECK_EVENTS = 1024
 
@@ -716,6 +721,7 @@ def run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, 
     sync_events = Q[Q_SYNC_EVENTS]
     stall_events = Q[Q_STALL_EVENTS]
     fixed = Q[Q_FIXED] != 0
+    lookahead = Q[Q_LOOKAHEAD] != 0
     n_done = 0
     while True:
         tbase = S[S_TBASE]
@@ -822,6 +828,19 @@ def run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, 
             piston_moved = True
         if piston_moved and not fixed:
             queue_update(N, et, hh, hb, bt)
+        # the next event is known now and its rows were requested at the start of this one:
+        # request its partner's row and the heads of its three cell columns together, so that
+        # these misses overlap instead of coming one after the other in the next event
+        nt = queue_top(hh, hb)[0]
+        if lookahead and nt < N:
+            if EI[nt * NG + ETYPE] == EV_DISK:
+                prefetch(D, EI[nt * NG + EPART] * ND)
+            sn = G[nt * NG + SIDE]
+            nyn = Q[Q_NY + sn]
+            cn = G[nt * NG + CELL]
+            prefetch(head[sn], max(cn - nyn - 1, 0))
+            prefetch(head[sn], cn - 1 if cn > 0 else 0)
+            prefetch(head[sn], min(cn + nyn - 1, head.shape[1] - 1))
         I[I_EVENTS] += 1
         n_done += 1
 

@@ -70,7 +70,7 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 INLINED_SOURCES = {
     "prefetch.py": "b5bd00c55ee8e185",
     "queue.py": "e84b41ab756b6e6d",
-    "rules.py": "7a57af7cc2b30e08",
+    "rules.py": "c45e0c6f4c96a7b1",
 }
 
 # ---- per-disk float columns D[i, :] (one 64-byte line: what a neighbour scan reads is here,
@@ -257,26 +257,25 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, P, Q, S):
         bj = G[i * NG + CP]
         bc = G[i * NG + CC]
         best = GF[i * NG + CT] - t if bj >= 0 else INF
+        # the strip of newly adjacent cells: one column (crossing along x) or one row (along y)
         if scan < 2:
-            ix = cx + 1 if scan == 0 else cx - 1
-            if 0 <= ix < nx:
-                for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                    b2, j2 = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
-                                        best, -1, D, DI)
-                    if j2 >= 0:
-                        best = b2
-                        bj = j2
-                        bc = int(D[j2 * ND + CNT])
+            ix0 = cx + 1 if scan == 0 else cx - 1
+            ix1 = ix0 + 1
+            iy0 = cy - 1
+            iy1 = cy + 2
         else:
-            iy = cy + 1 if scan == 2 else cy - 1
-            if 0 <= iy < ny:
-                for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
-                    b2, j2 = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
-                                        best, -1, D, DI)
-                    if j2 >= 0:
-                        best = b2
-                        bj = j2
-                        bc = int(D[j2 * ND + CNT])
+            ix0 = cx - 1
+            ix1 = cx + 2
+            iy0 = cy + 1 if scan == 2 else cy - 1
+            iy1 = iy0 + 1
+        for ix in range(max(ix0, 0), min(ix1, nx)):
+            for iy in range(max(iy0, 0), min(iy1, ny)):
+                b2, j2 = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
+                                    best, -1, D, DI)
+                if j2 >= 0:
+                    best = b2
+                    bj = j2
+                    bc = int(D[j2 * ND + CNT])
         bt = t + best
     if bj >= 0:
         GF[i * NG + CT] = bt

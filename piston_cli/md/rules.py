@@ -70,17 +70,7 @@ def pair_time(dx, dy, dvx, dvy, sigma2):
     c = |dr|^2 - sigma^2; a slightly overlapping approaching pair (c < 0, round-off) gets 0.
     Returns inf when the disks miss each other.
     """
-    b = dx * dvx + dy * dvy
-    if b >= 0.0:
-        return INF
-    c = dx * dx + dy * dy - sigma2
-    if c <= 0.0:
-        return 0.0
-    v2 = dvx * dvx + dvy * dvy
-    disc = b * b - v2 * c
-    if disc <= 0.0:
-        return INF
-    return c / (-b + math.sqrt(disc))
+    return pair_time_below(dx, dy, dvx, dvy, sigma2, INF)
 
 
 @njit(cache=True, inline="always", error_model="numpy")

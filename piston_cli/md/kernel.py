@@ -70,7 +70,7 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 INLINED_SOURCES = {
     "prefetch.py": "b5bd00c55ee8e185",
     "queue.py": "e84b41ab756b6e6d",
-    "rules.py": "c45e0c6f4c96a7b1",
+    "rules.py": "9d1670dda0d29f10",
 }
 
 # ---- per-disk float columns D[i, :] (one 64-byte line: what a neighbour scan reads is here,
@@ -195,14 +195,15 @@ def _advance(i, t, D):
 def _scan_cell(i, j, t, x, y, u, w, sigma2, best, bj, D, DI):
     """Best collision of disk i (at (x, y) at time t) with the list of disks starting at j."""
     while j >= 0:
-        if j != i:
-            dtj = t - D[j * ND + TL]
-            dx = x - (D[j * ND + RX] + D[j * ND + VX] * dtj)
-            dy = y - (D[j * ND + RY] + D[j * ND + VY] * dtj)
-            tt = pair_time_below(dx, dy, u - D[j * ND + VX], w - D[j * ND + VY], sigma2, best)
-            if tt < best:
-                best = tt
-                bj = j
+        # no test j != i: disk i itself (at its own time t) has dx = dy = 0, hence b = 0, and
+        # pair_time_below never accepts b = 0; the test would cost a mispredicted branch per scan
+        dtj = t - D[j * ND + TL]
+        dx = x - (D[j * ND + RX] + D[j * ND + VX] * dtj)
+        dy = y - (D[j * ND + RY] + D[j * ND + VY] * dtj)
+        tt = pair_time_below(dx, dy, u - D[j * ND + VX], w - D[j * ND + VY], sigma2, best)
+        if tt < best:
+            best = tt
+            bj = j
         j = DI[j * ND + LNK]
     return best, bj
 
@@ -289,67 +290,43 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, P, Q, S):
     typ = EV_DISK if bj >= 0 else EV_NONE
     part = bj
 
-    # ---- walls along x (and the fixed piston)
+    # ---- walls (and the fixed piston) and cell crossings. Written with selects instead of
+    #      branches on the signs of u and w and on the side: those are coin flips for the branch
+    #      predictor (the same formulas as branches, so the same bits).
     fixed = Q[Q_FIXED] != 0
-    if u > 0.0:
-        if side == 0:
-            if fixed:
-                tt = (S[S_X] - h - x) / u
-                if tt < tbest:
-                    tbest = max(tt, 0.0)
-                    typ = EV_FPISTON
-        else:
-            tt = (P[P_LX] - h - x) / u
-            if tt < tbest:
-                tbest = max(tt, 0.0)
-                typ = EV_WALLX
-    elif u < 0.0:
-        if side == 0:
-            tt = (h - x) / u
-            if tt < tbest:
-                tbest = max(tt, 0.0)
-                typ = EV_WALLX
-        elif fixed:
-            tt = (S[S_X] + h - x) / u
-            if tt < tbest:
-                tbest = max(tt, 0.0)
-                typ = EV_FPISTON
-    # ---- walls along y
-    if w > 0.0:
-        tt = (P[P_LY] - h - y) / w
-        if tt < tbest:
-            tbest = max(tt, 0.0)
-            typ = EV_WALLY
-    elif w < 0.0:
-        tt = (h - y) / w
-        if tt < tbest:
-            tbest = max(tt, 0.0)
-            typ = EV_WALLY
+    X = S[S_X]
+    # the side's x range for the disk's centre and the event type at each end
+    xlo = h if side == 0 else (X + h if fixed else -INF)
+    xhi = (X - h if fixed else INF) if side == 0 else P[P_LX] - h
+    tylo = EV_WALLX if side == 0 else EV_FPISTON
+    tyhi = EV_FPISTON if side == 0 else EV_WALLX
+    up = u > 0.0
+    tt = ((xhi if up else xlo) - x) / u
+    tt = tt if u != 0.0 else INF
+    if tt < tbest:
+        tbest = max(tt, 0.0)
+        typ = tyhi if up else tylo
+    vp = w > 0.0
+    tt = ((P[P_LY] - h if vp else h) - y) / w
+    tt = tt if w != 0.0 else INF
+    if tt < tbest:
+        tbest = max(tt, 0.0)
+        typ = EV_WALLY
     # ---- cell crossings
-    if u > 0.0 and cx < nx - 1:
-        tt = ((cx + 1) * wx - x) / u
-        if tt < tbest:
-            tbest = max(tt, 0.0)
-            typ = EV_CELL
-            part = 0
-    elif u < 0.0 and cx > 0:
-        tt = (cx * wx - x) / u
-        if tt < tbest:
-            tbest = max(tt, 0.0)
-            typ = EV_CELL
-            part = 1
-    if w > 0.0 and cy < ny - 1:
-        tt = ((cy + 1) * wy - y) / w
-        if tt < tbest:
-            tbest = max(tt, 0.0)
-            typ = EV_CELL
-            part = 2
-    elif w < 0.0 and cy > 0:
-        tt = (cy * wy - y) / w
-        if tt < tbest:
-            tbest = max(tt, 0.0)
-            typ = EV_CELL
-            part = 3
+    tt = ((cx + 1 if up else cx) * wx - x) / u
+    ok = (cx < nx - 1) if up else (cx > 0)
+    tt = tt if (ok and u != 0.0) else INF
+    if tt < tbest:
+        tbest = max(tt, 0.0)
+        typ = EV_CELL
+        part = 0 if up else 1
+    tt = ((cy + 1 if vp else cy) * wy - y) / w
+    ok = (cy < ny - 1) if vp else (cy > 0)
+    tt = tt if (ok and w != 0.0) else INF
+    if tt < tbest:
+        tbest = max(tt, 0.0)
+        typ = EV_CELL
+        part = 2 if vp else 3
 
     if typ == EV_DISK:
         et[i] = bt

@@ -114,15 +114,17 @@ def pair_time_below(dx, dy, dvx, dvy, sigma2, best):
     without a square root or a division (most candidates of a neighbour scan go this way).
     """
     b = dx * dvx + dy * dvy
-    if b >= 0.0:
-        return INF
     c = dx * dx + dy * dy - sigma2
-    if c <= 0.0:
-        return 0.0
-    if c >= -2.0 * b * best:
-        return INF
-    v2 = dvx * dvx + dvy * dvy
-    disc = b * b - v2 * c
-    if disc <= 0.0:
-        return INF
-    return c / (-b + math.sqrt(disc))
+    # b < 0 and c < -2 b best in one test, so one branch (rarely taken) per candidate: as two
+    # tests the compiler emits two branches, and the sign of b is a coin flip for the branch
+    # predictor. (b = 0 gives NaN with best = inf: the comparison is false, as it must be.)
+    k = c + 2.0 * b * best
+    m = b if b > k else k
+    if m < 0.0:
+        if c <= 0.0:
+            return 0.0
+        v2 = dvx * dvx + dvy * dvy
+        disc = b * b - v2 * c
+        if disc > 0.0:
+            return c / (-b + math.sqrt(disc))
+    return INF

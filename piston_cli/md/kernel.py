@@ -49,7 +49,8 @@ import numpy as np
 from numba import njit
 
 from piston_cli.md.prefetch import prefetch
-from piston_cli.md.queue import queue_build, queue_runner_up, queue_top, queue_update
+from piston_cli.md.queue import (queue_build, queue_prefetch_block, queue_runner_up, queue_top,
+                                 queue_update)
 from piston_cli.md.rules import disk_disk, disk_disk_loss, disk_piston, gap_time, pair_time_below
 
 INF = math.inf
@@ -69,7 +70,7 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
     "prefetch.py": "b5bd00c55ee8e185",
-    "queue.py": "e84b41ab756b6e6d",
+    "queue.py": "b2d18f1a5107bd69",
     "rules.py": "9d1670dda0d29f10",
 }
 
@@ -805,12 +806,16 @@ def run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, 
         if piston_moved and not fixed:
             queue_update(N, et, hh, hb, bt)
         # the next event is known now and its rows were requested at the start of this one:
-        # request its partner's row and the heads of its three cell columns together, so that
-        # these misses overlap instead of coming one after the other in the next event
+        # request its partner's rows, the heads of its three cell columns and its queue block
+        # together, so that these misses overlap instead of coming one after the other in the
+        # next event
         nt = queue_top(hh, hb)[0]
         if lookahead and nt < N:
             if EI[nt * NG + ETYPE] == EV_DISK:
-                prefetch(D, EI[nt * NG + EPART] * ND)
+                pj = EI[nt * NG + EPART]
+                prefetch(D, pj * ND)
+                prefetch(G, pj * NG)
+            queue_prefetch_block(nt, et, hh)
             sn = G[nt * NG + SIDE]
             nyn = Q[Q_NY + sn]
             cn = G[nt * NG + CELL]

@@ -35,6 +35,8 @@ import math
 import numpy as np
 from numba import njit
 
+from piston_cli.md.prefetch import prefetch
+
 INF = math.inf
 
 #: options of these kernels: no allocation, hence no reference counting (kernel.NO_NRT)
@@ -168,6 +170,18 @@ def queue_update(idx, et, hh, hb, bt):
         _block_scan(b, bsh, et, hb, bt)
         if bt[b] != t0:
             _heap_key_changed(b, hh, hb, bt)
+
+
+@njit(**_OPTS, inline="always")
+def queue_prefetch_block(idx, et, hh):
+    """Request the cache lines of particle idx's block of ``et`` (the event loop knows the next
+    event's particle one event early; at N = 1e6 its block's rescan would otherwise start with a
+    DRAM miss)."""
+    bsh = int(hh[BSH_AT])
+    lo = (idx >> bsh) << bsh
+    last = et.shape[0] - 1
+    for k in range(0, 1 << bsh, 8):
+        prefetch(et, min(lo + k, last))
 
 
 @njit(**_OPTS, inline="always")

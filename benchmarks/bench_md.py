@@ -185,10 +185,13 @@ def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0):
     state (steady_rate). With the default md.sync_events a sync comes every 8 N events (see
     engine.sync_interval), so this run of ~1.1e7 events has the initial rebuild and one sync."""
     cfg = scene(N, eta, 1.0, t_end)
+    # the N = 1e4 reference, best of 7 (0.5 s each): the machine has slow phases of a few
+    # seconds, and a reference caught in one (1.49 instead of 2.04 M coll/s, seen twice with
+    # best of 3) flatters the ratio
+    small = steady_rate(scene(10_000, eta, 1.0, 30.0), 7)
     rate, res = bench_rate("large", cfg, repeat)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"large    peak RSS {rss:.0f} MB")
-    small = steady_rate(scene(10_000, eta, 1.0, 30.0), 3)
     big = steady_rate(cfg, repeat)
     print(f"large    steady state (event loop incl. syncs, setup excluded): N=1e4 {small[0] / 1e6:.3f} M coll/s, "
           f"N=1e6 {big[0] / 1e6:.3f} M coll/s (setup {big[2]:.1f} s CPU): cost per collision "
@@ -196,13 +199,25 @@ def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0):
     return rate, rss
 
 
+def warm_cpu(seconds=3.0):
+    """Keep the CPU busy for a while before anything is timed (see main)."""
+    t0 = time.process_time()
+    x = 0
+    while time.process_time() - t0 < seconds:
+        x += 1
+    return x
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("names", nargs="*", default=["dense", "dilute", "cooling", "fig1", "fig1collapse"])
     ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args(argv)
-    # warm the numba cache
+    # warm the numba cache, then the CPU (a process's first seconds of work were often slower
+    # on this VM: the first of six back-to-back N = 1e4 loops ran at 1.45 M coll/s, the fourth
+    # at 1.98)
     run_in_memory(scene(200, 0.3, 0.9, 1.0))
+    warm_cpu()
     for name in a.names:
         if name in ("dense", "dilute"):
             cfg = scene(10_000, 0.5, 1.0, 30.0) if name == "dense" else scene(10_000, 0.03, 1.0, 600.0)

@@ -79,6 +79,48 @@ def test_pair_time_head_on_and_rules():
     assert rules.pair_time(-0.999999, 0.0, -1.0, 0.0, 1.0) == math.inf
 
 
+def _contact_reference(dx, dy, dvx, dvy, sigma2):
+    """First time |dr + dv t| = sigma from the quadratic formula, inf if never (approaching
+    pairs only), 0 for an overlapping approaching pair: independent of md/rules.py."""
+    b = dx * dvx + dy * dvy
+    if b >= 0:
+        return math.inf
+    c = dx * dx + dy * dy - sigma2
+    if c <= 0:
+        return 0.0
+    v2 = dvx * dvx + dvy * dvy
+    disc = b * b - v2 * c
+    if disc <= 0:
+        return math.inf
+    return (-b - math.sqrt(disc)) / v2
+
+
+@given(finite, finite, finite, finite,
+       st.one_of(st.just(math.inf), st.just(0.0), st.floats(1e-6, 1e3)))
+@settings(max_examples=500, deadline=None)
+def test_pair_time_below_is_the_contact_time_when_earlier_than_best(dx, dy, dvx, dvy, best):
+    # the neighbour scan's pruned solver (one branch per candidate): it must return the contact
+    # time whenever that is earlier than best, and never a time earlier than best otherwise
+    ref = _contact_reference(dx, dy, dvx, dvy, 1.0)
+    got = rules.pair_time_below(dx, dy, dvx, dvy, 1.0, best)
+    assert not math.isnan(got)
+    if ref < best * (1 - 1e-9):
+        assert got == pytest.approx(ref, rel=1e-7, abs=1e-12)
+    elif ref > best * (1 + 1e-9):
+        assert got >= best
+
+
+def test_pair_time_below_self_and_resting_pairs():
+    # a disk against itself (dr = dv = 0) and pairs without relative motion: b = 0, never
+    for best in (math.inf, 1.0, 0.0):
+        assert rules.pair_time_below(0.0, 0.0, 0.0, 0.0, 1.0, best) == math.inf
+        assert rules.pair_time_below(0.0, 0.0, 1.0, -2.0, 1.0, best) == math.inf
+        assert rules.pair_time_below(3.0, 0.0, 0.0, 0.0, 1.0, best) == math.inf
+    # pruning: contact at t = 1 is reported below best = 1.5, not below best = 0.5
+    assert rules.pair_time_below(-3.0, 0.0, 2.0, 0.0, 1.0, 1.5) == pytest.approx(1.0)
+    assert rules.pair_time_below(-3.0, 0.0, 2.0, 0.0, 1.0, 0.5) >= 0.5
+
+
 def _sane(lo, hi):
     # physical magnitudes: zero or above 1e-30 (squares of subnormals underflow in any formula)
     return st.floats(lo, hi).filter(lambda x: x == 0 or abs(x) > 1e-30)

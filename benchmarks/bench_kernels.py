@@ -46,17 +46,22 @@ def _partial(order, D, DI, G, GF, et, EI, head, P, Q, S):
         K.predict(i, D[i * K.ND + K.TL], i & 3, D, DI, G, GF, et, EI, head, P, Q, S)
 
 
+@njit(cache=True, inline="always")
+def _cell_of(i, G, Q):
+    """Disk i's side, its grid's nx and ny, and its cell's column and row."""
+    side = G[i * K.NG + K.SIDE]
+    ny = Q[K.Q_NY + side]
+    c = G[i * K.NG + K.CELL]
+    cx = c // ny
+    return side, Q[K.Q_NX + side], ny, cx, c - cx * ny
+
+
 @njit(**K.NO_NRT)
 def _walk(order, D, DI, G, GF, et, EI, head, P, Q, S):
     """The 9 cell lists of a full prediction, walked without evaluating the pairs."""
     acc = 0
     for i in order:
-        side = G[i * K.NG + K.SIDE]
-        nx = Q[K.Q_NX + side]
-        ny = Q[K.Q_NY + side]
-        c = G[i * K.NG + K.CELL]
-        cx = c // ny
-        cy = c - cx * ny
+        side, nx, ny, cx, cy = _cell_of(i, G, Q)
         for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
             for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
                 j = head[side, ix * ny + iy]
@@ -73,12 +78,7 @@ def _scan(order, D, DI, G, GF, et, EI, head, P, Q, S):
     sigma2 = P[K.P_SIGMA] * P[K.P_SIGMA]
     for i in order:
         t = D[i * K.ND + K.TL]
-        side = G[i * K.NG + K.SIDE]
-        nx = Q[K.Q_NX + side]
-        ny = Q[K.Q_NY + side]
-        c = G[i * K.NG + K.CELL]
-        cx = c // ny
-        cy = c - cx * ny
+        side, nx, ny, cx, cy = _cell_of(i, G, Q)
         best = np.inf
         bj = -1
         for ix in range(max(cx - 1, 0), min(cx + 2, nx)):

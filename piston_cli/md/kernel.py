@@ -210,6 +210,17 @@ def _scan_cell(i, j, t, x, y, u, w, sigma2, best, bj, D, DI):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _crossing_time(k, n, width, pos, vel):
+    """Time until a disk at pos, moving at vel along one axis of its grid, leaves cell k of n
+    cells of this width (inf at the grid's edge, which is a wall, or if vel = 0). Selects, no
+    branches on the sign of vel (a coin flip for the branch predictor)."""
+    up = vel > 0.0
+    tt = ((k + 1 if up else k) * width - pos) / vel
+    ok = (k < n - 1) if up else (k > 0)
+    return tt if (ok and vel != 0.0) else INF
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def predict(i, t, scan, D, DI, G, GF, et, EI, head, P, Q, S):
     """New event of disk i, which is at time t (D[i * ND + TL] == t).
 
@@ -314,16 +325,12 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, P, Q, S):
         tbest = max(tt, 0.0)
         typ = EV_WALLY
     # ---- cell crossings
-    tt = ((cx + 1 if up else cx) * wx - x) / u
-    ok = (cx < nx - 1) if up else (cx > 0)
-    tt = tt if (ok and u != 0.0) else INF
+    tt = _crossing_time(cx, nx, wx, x, u)
     if tt < tbest:
         tbest = max(tt, 0.0)
         typ = EV_CELL
         part = 0 if up else 1
-    tt = ((cy + 1 if vp else cy) * wy - y) / w
-    ok = (cy < ny - 1) if vp else (cy > 0)
-    tt = tt if (ok and w != 0.0) else INF
+    tt = _crossing_time(cy, ny, wy, y, w)
     if tt < tbest:
         tbest = max(tt, 0.0)
         typ = EV_CELL

@@ -29,6 +29,7 @@ from numba import njit
 
 from bench_md import engine_for, scene, step, warm_cpu
 from piston_cli.md import kernel as K
+from piston_cli.md.engine import _aligned_zeros
 from piston_cli.md import queue as Qm
 
 CALLS = 2_000_000
@@ -148,7 +149,7 @@ def main(argv=None):
               f"{_best_ns(_cell_move, (order, e.DI, e.Gf, e.head), CALLS):6.1f} ns")
     # the queue in a hold model: N + 1 events, the earliest one moved later by Exp(1)
     for n in (N, 100 * N):
-        hh, hb, bt = Qm.allocate(n + 1, lambda size: np.zeros(size))
+        hh, hb, bt = Qm.allocate(n + 1, _aligned_zeros)  # aligned as in the engine
         et = rng.random(n + 1)
         Qm.queue_build(et, hh, hb, bt)
         inc = rng.exponential(1.0, 1024)

@@ -195,7 +195,10 @@ class _Engine:
         # are the same array (kernel.py), so an event touches one int cache line per disk
         self.G = _aligned_zeros(N + 1, K.NG, np.int64)
         self.perm = np.arange(N, dtype=np.int64)  # engine index -> writer's disk index
-        self.et = np.full(N + 1, np.inf)
+        # event times, cache-line aligned: a queue block (16 or 32 of them) is then exactly 2 or
+        # 4 lines, the ones the look-ahead requests (queue.queue_prefetch_block)
+        self.et = _aligned_zeros(N + 1)
+        self.et[:] = np.inf
         self.EI = self.G
         # the kernels take the rows flat (row i at [i * 8, i * 8 + 8): a constant stride instead
         # of a multiply by the row length in every address of the neighbour scan's chain) and

@@ -109,7 +109,7 @@ NP = 18
 # ---- int parameters Q (cell counts per side s: Q[Q_NX + s], Q[Q_NY + s])
 Q_N, Q_N1, Q_N2, Q_FIXED, Q_STALL_EVENTS, Q_SYNC_EVENTS, Q_MAX_EVENTS = range(7)
 Q_NX, Q_NY = 7, 9  # 7, 8 and 9, 10
-Q_LOOKAHEAD = 11  # 1: prefetch the next event's partner row and cell heads (LOOKAHEAD_N)
+Q_LOOKAHEAD = 11  # 1: prefetch the next event's partner rows, heads, queue block (LOOKAHEAD_N)
 NQ = 12
 # ---- float state S
 S_T, S_TBASE, S_X, S_V, S_TP, S_XZ, S_KE1, S_KE2, S_EDISS, S_IMP1, S_IMP2 = range(11)

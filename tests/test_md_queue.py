@@ -93,6 +93,29 @@ def test_runner_up_is_the_second_block_minimum():
         Q.queue_update(top, et, hh, hb, bt)
 
 
+def test_next_two_are_the_second_and_third_block_minima():
+    """queue_next_two (the look-ahead's guesses for the next two events) names the particles of
+    the blocks with the second- and third-earliest minima: in a heap the third is a child of the
+    root or of the second. Distinct random times, many blocks, the queue updated as in the loop."""
+    rng = np.random.default_rng(6)
+    n = 4000
+    et = rng.exponential(size=n)
+    hh, hb, bt = Q.allocate(n, _zeros)
+    Q.queue_build(et, hh, hb, bt)
+    bsh = int(hh[Q.BSH_AT])
+    for step in range(300):
+        top, t = Q.queue_top(hh, hb)
+        order = np.argsort(bt, kind="stable")
+        assert order[0] == top >> bsh
+        r1, r2 = Q.queue_next_two(hh, hb)
+        assert (r1, r2) == (hb[order[1], Q.ARG], hb[order[2], Q.ARG])
+        et[top] = t + rng.exponential()
+        Q.queue_update(top, et, hh, hb, bt)
+        j = int(rng.integers(n))
+        et[j] = t + rng.exponential()
+        Q.queue_update(j, et, hh, hb, bt)
+
+
 def test_rescan_that_finds_a_lower_pending_time_moves_the_block_up():
     """The block's minimum rises (its particle was re-queued later) while another particle of
     the block already got an earlier time that is not queued yet: the rescan finds that lower
@@ -150,8 +173,8 @@ def test_prefetch_intrinsic_emits_llvm_prefetch_and_changes_nothing():
 
 
 def test_lookahead_prefetch_leaves_the_trajectory_unchanged():
-    """The large-N prefetch path (Q_LOOKAHEAD, on above kernel.LOOKAHEAD_N disks) forced on for a
-    small scene with a moving piston: bit-identical state and counters to the run without it."""
+    """The large-N prefetch pipeline (Q_LOOKAHEAD, on above kernel.LOOKAHEAD_N disks) forced on for a small scene with a moving piston: bit-identical
+    state and counters to the run without it."""
     from piston_cli.config import from_dict
     from piston_cli.md import engine, kernel as K
 

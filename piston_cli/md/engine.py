@@ -294,7 +294,9 @@ class _Engine:
         K.advance_all(self.Df, self.P, self.Q, self.S)
 
     def run_block(self, times, snaps, budget: int) -> int:
-        return int(K.run_block(self.Df, self.DI, self.Gf, self.GF, self.et, self.Gf, self.head, self.hh, self.hb, self.bt,
+        # the large-N loop (its prefetch pipeline) is a separate compilation (kernel._specialised)
+        loop = K.run_block_lookahead if self.Q[K.Q_LOOKAHEAD] else K.run_block
+        return int(loop(self.Df, self.DI, self.Gf, self.GF, self.et, self.Gf, self.head, self.hh, self.hb, self.bt,
                                self.P, self.Q, self.S, self.I, times, snaps, self.outt, self.out,
                                self.outi, budget))
 

@@ -36,7 +36,8 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
   IEEE semantics) instead of a Python exception check on every division; ``_nrt=False`` (NO_NRT)
   for the kernels that do not allocate: no reference counting in the loop.
 * Software prefetch (prefetch.py) of the likely next event's rows and of the cells a full scan
-  is about to walk.
+  is about to walk; above LOOKAHEAD_N disks (Q_LOOKAHEAD) a three-stage pipeline of requests
+  over the next three events instead.
 
 Units: lengths in sigma, masses in m, k_B = 1.
 """
@@ -44,13 +45,14 @@ Units: lengths in sigma, masses in m, k_B = 1.
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 from numba import njit
 
 from piston_cli.md.prefetch import prefetch
-from piston_cli.md.queue import (queue_build, queue_prefetch_block, queue_runner_up, queue_top,
-                                 queue_update)
+from piston_cli.md.queue import (queue_build, queue_next_two, queue_prefetch_block,
+                                 queue_runner_up, queue_top, queue_update)
 from piston_cli.md.rules import disk_disk, disk_disk_loss, disk_piston, gap_time, pair_time_below
 
 INF = math.inf
@@ -70,7 +72,7 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
     "prefetch.py": "b5bd00c55ee8e185",
-    "queue.py": "b2d18f1a5107bd69",
+    "queue.py": "0f3503fb3c7da514",
     "rules.py": "9d1670dda0d29f10",
 }
 
@@ -109,7 +111,7 @@ NP = 18
 # ---- int parameters Q (cell counts per side s: Q[Q_NX + s], Q[Q_NY + s])
 Q_N, Q_N1, Q_N2, Q_FIXED, Q_STALL_EVENTS, Q_SYNC_EVENTS, Q_MAX_EVENTS = range(7)
 Q_NX, Q_NY = 7, 9  # 7, 8 and 9, 10
-Q_LOOKAHEAD = 11  # 1: prefetch the next event's partner rows, heads, queue block (LOOKAHEAD_N)
+Q_LOOKAHEAD = 11  # 1: the look-ahead pipeline of prefetches (large N, see LOOKAHEAD_N)
 NQ = 12
 # ---- float state S
 S_T, S_TBASE, S_X, S_V, S_TP, S_XZ, S_KE1, S_KE2, S_EDISS, S_IMP1, S_IMP2 = range(11)
@@ -132,10 +134,10 @@ NOI = 3
 ST_BUDGET, ST_BUFFER, ST_SNAPSHOT, ST_SYNC, ST_END = 0, 1, 2, 3, 4
 ST_WALL_DISTANCE, ST_TEMPERATURE_RATIO, ST_MAX_EVENTS, ST_STALL = 5, 6, 7, 8
 
-#: above this many disks the engine sets Q[Q_LOOKAHEAD]: the loop also requests the next
-#: event's partner row and cell heads at the end of each event (N = 1e6: +5-7 % in A/B runs; at
-#: N = 1e4 the data are in L2 and it cost 3-4 %)
-LOOKAHEAD_N = 1 << 17
+#: above this many disks the engine sets Q[Q_LOOKAHEAD]: the loop's pipeline of prefetches
+#: pays where the rows no longer fit in the caches (paired runs, dense gas: N = 1e6 +9-10 %,
+#: 1e5 +7-12 %, 7e4 -0.5 %, 5e4 -2 %, 3e4 -6 %)
+LOOKAHEAD_N = 75_000
 #: the temperature-ratio stop is checked every this many events (and at every sample)
 TRATIO_CHECK_EVENTS = 1024
 
@@ -682,10 +684,40 @@ def _cross_cell(i, DI, G, EI, head, Q, I):
     return dirn
 
 
+# ============================================================================ look-ahead
+@njit(cache=True, inline="always", error_model="numpy")
+def _prefetch_heads(i, G, head, Q):
+    """Request the cell-head lines of disk i's three cell columns."""
+    s = G[i * NG + SIDE]
+    ny = Q[Q_NY + s]
+    c = G[i * NG + CELL]
+    last = head.shape[1] - 1
+    prefetch(head[s], min(max(c - ny - 1, 0), last))
+    prefetch(head[s], min(max(c - 1, 0), last))
+    prefetch(head[s], min(max(c + ny - 1, 0), last))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _prefetch_first_disks(i, D, G, head, Q):
+    """Request the row of the first disk of each of disk i's 9 cells (reads their heads)."""
+    s = G[i * NG + SIDE]
+    ny = Q[Q_NY + s]
+    c = G[i * NG + CELL]
+    last = head.shape[1] - 1
+    for dc in range(-1, 2):
+        for dy in range(-1, 2):
+            k = min(max(c + dc * ny + dy, 0), last)
+            prefetch(D, max(head[s, k], 0) * ND)
+
+
 # ============================================================================ the block loop
-@njit(**NO_NRT)
-def run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt, out, outi,
-              budget):
+#: compile-time constant of run_block (numba freezes module globals): False in run_block, True in
+#: its copy run_block_lookahead (see _specialised)
+LOOKAHEAD = False
+
+
+def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt, out, outi,
+               budget):
     """Run events until a block boundary; return a status code (ST_*).
 
     times: absolute sample times (all of them; the next is times[I_ISAMPLE]); snaps: absolute
@@ -696,6 +728,10 @@ def run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, 
     names at most two disks to re-predict and whether the piston's event must be recomputed;
     then one common tail re-predicts them (one call site per helper keeps the inlined loop
     small).
+
+    run_block_lookahead, the same loop with LOOKAHEAD = True (the engine's choice above
+    LOOKAHEAD_N disks, Q_LOOKAHEAD), adds a three-stage pipeline of prefetches over the next
+    three events; with the flag a compile-time constant, the small-N loop carries none of it.
     """
     N = Q[Q_N]
     ntimes = times.shape[0]
@@ -705,7 +741,7 @@ def run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, 
     sync_events = Q[Q_SYNC_EVENTS]
     stall_events = Q[Q_STALL_EVENTS]
     fixed = Q[Q_FIXED] != 0
-    lookahead = Q[Q_LOOKAHEAD] != 0
+    lookahead = LOOKAHEAD
     n_done = 0
     while True:
         tbase = S[S_TBASE]
@@ -739,10 +775,11 @@ def run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, 
             return ST_BUDGET
 
         # ---- one event: its own update (first request the rows of the likely next event's
-        #      particle: at large N they come from DRAM and would otherwise be waited for)
-        nxt = queue_runner_up(hh, hb)
-        prefetch(D, max(min(nxt, N - 1), 0) * ND)  # nxt = N is the piston: no D row
-        prefetch(G, nxt * NG)
+        #      particle; with the look-ahead they were requested two events ago, see the tail)
+        if not lookahead:
+            nxt = queue_runner_up(hh, hb)
+            prefetch(D, max(min(nxt, N - 1), 0) * ND)  # nxt = N is the piston: no D row
+            prefetch(G, nxt * NG)
         S[S_T] = te
         p1 = -1  # disks to re-predict
         p2 = -1
@@ -797,7 +834,11 @@ def run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, 
             else:
                 _hit_wall(i, typ, te, D, G, P, I)
 
-        # ---- common tail: re-predict the disks named above, then the piston
+        # ---- common tail: re-predict the disks named above, then the piston (look-ahead: the
+        #      partner's cell heads were requested one event ago; its 9 first disks now arrive
+        #      while the first disk's prediction runs)
+        if lookahead and p2 >= 0:
+            _prefetch_first_disks(p2, D, G, head, Q)
         for k in range(2):
             idx = p1 if k == 0 else p2
             if idx < 0:
@@ -812,23 +853,31 @@ def run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, 
             piston_moved = True
         if piston_moved and not fixed:
             queue_update(N, et, hh, hb, bt)
-        # the next event is known now and its rows were requested at the start of this one:
-        # request its partner's rows, the heads of its three cell columns and its queue block
-        # together, so that these misses overlap instead of coming one after the other in the
-        # next event
-        nt = queue_top(hh, hb)[0]
-        if lookahead and nt < N:
-            if EI[nt * NG + ETYPE] == EV_DISK:
-                pj = EI[nt * NG + EPART]
-                prefetch(D, pj * ND)
-                prefetch(G, pj * NG)
-            queue_prefetch_block(nt, et, hh)
-            sn = G[nt * NG + SIDE]
-            nyn = Q[Q_NY + sn]
-            cn = G[nt * NG + CELL]
-            prefetch(head[sn], max(cn - nyn - 1, 0))
-            prefetch(head[sn], cn - 1 if cn > 0 else 0)
-            prefetch(head[sn], min(cn + nyn - 1, head.shape[1] - 1))
+        # look-ahead (large N, where every row comes from DRAM): a three-stage pipeline over the
+        # next three events, so that each request has a whole event's time (~0.8 us) to arrive
+        # before its data are needed: the rows of the third event's particle; the partner's rows
+        # and the cell heads of the second (whose rows were requested one event ago); the first
+        # disk of each of the next event's 9 cells (their heads were requested one event ago),
+        # the heads of its partner's cells and its queue block. The next three events are the
+        # queue's three earliest blocks (queue_next_two), and the queue changes little at the
+        # top from one event to the next, so the guesses are mostly right; a wrong one costs a
+        # wasted request, never a different result.
+        if lookahead:
+            nt = queue_top(hh, hb)[0]
+            r1, r2 = queue_next_two(hh, hb)
+            prefetch(D, min(r2, N - 1) * ND)
+            prefetch(G, r2 * NG)
+            if r1 < N:
+                if EI[r1 * NG + ETYPE] == EV_DISK:
+                    pj = EI[r1 * NG + EPART]
+                    prefetch(D, pj * ND)
+                    prefetch(G, pj * NG)
+                _prefetch_heads(r1, G, head, Q)
+            if nt < N:
+                _prefetch_first_disks(nt, D, G, head, Q)
+                if EI[nt * NG + ETYPE] == EV_DISK:
+                    _prefetch_heads(EI[nt * NG + EPART], G, head, Q)
+                queue_prefetch_block(nt, et, hh)
         I[I_EVENTS] += 1
         n_done += 1
 
@@ -850,6 +899,28 @@ def run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, 
                 return ST_STALL
             I[I_STALL_N0] = I[I_EVENTS]
             S[S_STALL_T0] = tnow
+
+
+def _specialised(pyfunc, name, **constants):
+    """A numba-compiled copy of pyfunc in which the module globals ``constants`` have other
+    values: numba freezes globals at compile time, so the copy is a separate loop with its own
+    constants (and its own cache files, named after ``name``), compiled only when called.
+
+    Why not the alternatives (measured): a run-time flag cost the N = 1e4 loop 1-3 % (the dense
+    target is at the line); a common body with inline="always" called by two thin wrappers
+    doubled the cold compile of fig. 1 (22 -> 41 s); ``numba.literally`` on the flag did not
+    finish compiling."""
+    g = dict(pyfunc.__globals__)
+    g.update(constants)
+    f = types.FunctionType(pyfunc.__code__, g, name, pyfunc.__defaults__, pyfunc.__closure__)
+    f.__qualname__ = name
+    f.__module__ = pyfunc.__module__
+    f.__doc__ = pyfunc.__doc__
+    return njit(**NO_NRT)(f)
+
+
+run_block = _specialised(_run_block, "run_block")
+run_block_lookahead = _specialised(_run_block, "run_block_lookahead", LOOKAHEAD=True)
 
 
 @njit(**NO_NRT)

@@ -191,19 +191,50 @@ def queue_top(hh, hb):
 
 
 @njit(**_OPTS, inline="always")
-def queue_runner_up(hh, hb):
-    """The particle with the earliest event of the runner-up block (the root's earliest child):
-    most often the event after the current one, so the loop can request its rows early.
-    Returns the root block's particle when there is a single block."""
-    n = hb.shape[0]
-    m = 0
-    tm = INF
-    for c in range(1, min(HAR + 1, n)):
+def _earliest_slot(lo, hi, m, tm, hh):
+    """The earliest of heap slots lo..hi-1 and slot m (at time tm): (slot, time)."""
+    for c in range(lo, hi):
         tc = hh[2 * (c + HOFF)]
         if tc < tm:
             tm = tc
             m = c
+    return m, tm
+
+
+@njit(**_OPTS, inline="always")
+def queue_runner_up(hh, hb):
+    """The particle with the earliest event of the runner-up block (the root's earliest child):
+    most often the event after the current one, so the loop can request its rows early.
+    Returns the root block's particle when there is a single block."""
+    m = _earliest_slot(1, min(HAR + 1, hb.shape[0]), 0, INF, hh)[0]
     return hb[int(hh[2 * (m + HOFF) + 1]), ARG]
+
+
+@njit(**_OPTS, inline="always")
+def queue_next_two(hh, hb):
+    """Particles of the blocks with the second- and third-earliest minima: the root's earliest
+    child c1, and the earlier of the root's second-earliest child and c1's earliest child (in a
+    heap the third is a child of the root or of the second). At large N, where the top block
+    holds only the earliest event, these are the next two events' particles. Used only to
+    request rows early; returns the root's particle where a level is missing."""
+    n = hb.shape[0]
+    m1 = 0
+    t1 = INF
+    m2 = 0
+    t2 = INF
+    for c in range(1, min(HAR + 1, n)):
+        tc = hh[2 * (c + HOFF)]
+        if tc < t1:
+            m2 = m1
+            t2 = t1
+            m1 = c
+            t1 = tc
+        elif tc < t2:
+            m2 = c
+            t2 = tc
+    c0 = (m1 << HSH) + 1
+    m2 = _earliest_slot(c0, min(c0 + HAR, n), m2, t2, hh)[0]
+    return hb[int(hh[2 * (m1 + HOFF) + 1]), ARG], hb[int(hh[2 * (m2 + HOFF) + 1]), ARG]
 
 
 @njit(**_OPTS)

@@ -1,0 +1,134 @@
+"""Paired timing of two or more versions of the MD engine in one process.
+
+Run: .venv/bin/python benchmarks/ab_pair.py [--N 1e6] [--eta 0.5] [--t-end 1.5] [--slice 2e5]
+         VERSION VERSION [...]
+
+A VERSION is a git revision of this repository (``HEAD``, ``HEAD~1``, a commit) or a directory
+holding a ``piston_cli`` package ("." is the working tree). Each version's package is copied
+under a name of its own (``pv_<label>``), so all of them are imported side by side; each builds
+the same scene (same config and seed, hence the same initial state) and the versions then run
+in alternating slices of ``--slice`` events until t_end. The CPU time of each version's slices
+is summed, so that a slow phase of the machine (seconds long on the project machine, see
+docs/performance.md) hits every version alike: a best-of-N of separate processes needs many
+more runs to see a difference of a few per cent. The final states are hashed: versions that
+claim to change only the speed must print the same hash.
+
+The copies and their numba cache live in a temporary directory of their own (CACHE), reused
+between calls; the first call compiles every version (~20-40 s each).
+
+Caveat (measured): two instances of the same version in one process can differ by up to 5 %
+at N = 1e4 (their arrays sit at different addresses), so repeat with the order rotated and
+trust only differences that keep their sign.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import importlib
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: where the renamed copies and their numba cache live (numba reads NUMBA_CACHE_DIR when it is
+#: first imported, which bench_md does)
+CACHE = Path(tempfile.gettempdir()) / "granpiston_ab_pair"
+os.environ.setdefault("NUMBA_CACHE_DIR", str(CACHE / "numba"))
+
+from bench_md import box_for  # noqa: E402 (the benchmarks' box; this directory is on sys.path)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _export(version: str, dst: Path) -> None:
+    """Copy the piston_cli package of VERSION (a directory or a git revision) to dst."""
+    src = Path(version)
+    if (src / "piston_cli").is_dir():
+        shutil.copytree(src / "piston_cli", dst, ignore=shutil.ignore_patterns("__pycache__"))
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        tar = subprocess.run(["git", "-C", str(ROOT), "archive", version, "piston_cli"],
+                             check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", tmp], input=tar, check=True)
+        shutil.copytree(Path(tmp) / "piston_cli", dst)
+
+
+def _install(version: str, root: Path) -> str:
+    """The package of VERSION under root, renamed; returns its module name."""
+    label = "worktree" if Path(version).resolve() == ROOT else version.strip("/")
+    name = "pv_" + re.sub(r"\W", "_", label.replace("/", "_") or "root")
+    dst = root / name
+    if dst.exists():
+        shutil.rmtree(dst)
+    _export(version, dst)
+    for p in dst.rglob("*.py"):
+        p.write_text(p.read_text().replace("piston_cli", name))
+    return name
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("versions", nargs="+")
+    ap.add_argument("--N", type=float, default=1e6)
+    ap.add_argument("--eta", type=float, default=0.5)
+    ap.add_argument("--t-end", type=float, default=1.5)
+    ap.add_argument("--slice", type=float, default=2e5, help="events per slice")
+    a = ap.parse_args(argv)
+    if len(a.versions) < 2:
+        ap.error("give at least two versions")
+    N, sl = int(a.N), int(a.slice)
+    root = CACHE
+    root.mkdir(parents=True, exist_ok=True)
+    sys.path.insert(0, str(root))
+    runs = []
+    for v in a.versions:
+        name = _install(v, root)
+        cfgm = importlib.import_module(name + ".config")
+        eng_m = importlib.import_module(name + ".md.engine")
+        Lx, Ly = box_for(N, a.eta)
+        cfg = cfgm.from_dict(dict(N1=N // 2, N2=N - N // 2, alpha=1.0, M="inf", Lx=Lx, Ly=Ly,
+                                  T1=1.0, T2=1.0, t_end=a.t_end,
+                                  record={"per_decade": 10, "t_min": 1e-3}))
+        e = eng_m._Engine(cfg)
+        e.load_state(eng_m.prepare(cfg))
+        e.rebuild()
+        times = np.array([0.0, cfg.t_end])
+        K = eng_m.K
+        e.run_block(times, np.zeros(0), 1000)  # compile or load from the cache
+        runs.append(dict(v=v, e=e, K=K, times=times, cpu=0.0, coll=0, done=False))
+        print(f"{v}: ready ({name})", file=sys.stderr)
+    while not all(r["done"] for r in runs):
+        for r in runs:
+            if r["done"]:
+                continue
+            e, K = r["e"], r["K"]
+            c0, n0, t0 = int(e.I[K.I_COLL]), int(e.I[K.I_EVENTS]), time.process_time()
+            while int(e.I[K.I_EVENTS]) - n0 < sl:
+                st = e.run_block(r["times"], np.zeros(0), sl)
+                e.I[K.I_NBUF] = 0
+                if st == K.ST_SYNC:
+                    e.advance_all()
+                    e.rebuild()
+                elif st not in (K.ST_BUDGET, K.ST_BUFFER):
+                    r["done"] = True
+                    break
+            r["cpu"] += time.process_time() - t0
+            r["coll"] += int(e.I[K.I_COLL]) - c0
+    ref = runs[0]["coll"] / runs[0]["cpu"]
+    print(f"N = {N}, area fraction {a.eta}, t_end = {a.t_end}, slices of {sl} events")
+    for r in runs:
+        rate = r["coll"] / r["cpu"]
+        h = hashlib.sha256(r["e"].D.tobytes()).hexdigest()[:12]
+        print(f"{r['v']:>24s}  {r['coll']} collisions  {r['cpu']:.2f} s CPU  {rate / 1e6:.3f} M coll/s "
+              f"({rate / ref:.3f})  state {h}")
+
+
+if __name__ == "__main__":
+    main()

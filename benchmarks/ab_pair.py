@@ -11,7 +11,8 @@ in alternating slices of ``--slice`` events until t_end. The CPU time of each ve
 is summed, so that a slow phase of the machine (seconds long on the project machine, see
 docs/performance.md) hits every version alike: a best-of-N of separate processes needs many
 more runs to see a difference of a few per cent. The final states are hashed: versions that
-claim to change only the speed must print the same hash.
+claim to change only the speed must print the same hash (of the disks' rows; the tests compare
+the whole state of the look-ahead loop bit for bit).
 
 The copies and their numba cache live in a temporary directory of their own (CACHE), reused
 between calls; the first call compiles every version (~20-40 s each).
@@ -48,28 +49,44 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _export(version: str, dst: Path) -> None:
-    """Copy the piston_cli package of VERSION (a directory or a git revision) to dst."""
+    """Copy the piston_cli package of VERSION (a directory holding one, or a git revision of
+    this repository) to dst."""
     src = Path(version)
-    if (src / "piston_cli").is_dir():
+    if src.is_dir():
+        if not (src / "piston_cli").is_dir():
+            raise SystemExit(f"ab_pair: no piston_cli package in directory {version}")
         shutil.copytree(src / "piston_cli", dst, ignore=shutil.ignore_patterns("__pycache__"))
         return
     with tempfile.TemporaryDirectory() as tmp:
-        tar = subprocess.run(["git", "-C", str(ROOT), "archive", version, "piston_cli"],
-                             check=True, capture_output=True).stdout
-        subprocess.run(["tar", "-x", "-C", tmp], input=tar, check=True)
+        got = subprocess.run(["git", "-C", str(ROOT), "archive", version, "piston_cli"],
+                             capture_output=True)
+        if got.returncode != 0:
+            raise SystemExit(f"ab_pair: {version} is neither a directory nor a git revision")
+        subprocess.run(["tar", "-x", "-C", tmp], input=got.stdout, check=True)
         shutil.copytree(Path(tmp) / "piston_cli", dst)
 
 
 def _install(version: str, root: Path) -> str:
-    """The package of VERSION under root, renamed; returns its module name."""
-    label = "worktree" if Path(version).resolve() == ROOT else version.strip("/")
-    name = "pv_" + re.sub(r"\W", "_", label.replace("/", "_") or "root")
+    """The package of VERSION under root, renamed (one name per version: a directory by its
+    resolved path, a revision by its spelling); returns its module name. An unchanged copy is
+    left alone, so that its numba cache (checked against the files' times) stays valid."""
+    key = str(Path(version).resolve()) if Path(version).is_dir() else version
+    label = re.sub(r"\W", "_", Path(key).name if Path(version).is_dir() else version)
+    name = f"pv_{label}_{hashlib.sha256(key.encode()).hexdigest()[:6]}"
     dst = root / name
-    if dst.exists():
-        shutil.rmtree(dst)
-    _export(version, dst)
-    for p in dst.rglob("*.py"):
-        p.write_text(p.read_text().replace("piston_cli", name))
+    with tempfile.TemporaryDirectory(dir=root) as tmp:
+        new = Path(tmp) / name
+        _export(version, new)
+        for p in new.rglob("*.py"):
+            p.write_text(p.read_text().replace("piston_cli", name))
+        same = dst.exists() and all(
+            (dst / p.relative_to(new)).is_file()
+            and (dst / p.relative_to(new)).read_bytes() == p.read_bytes()
+            for p in new.rglob("*.py"))
+        if not same:
+            if dst.exists():
+                shutil.rmtree(dst)
+            shutil.move(str(new), str(dst))
     return name
 
 
@@ -111,7 +128,7 @@ def main(argv=None) -> None:
             e, K = r["e"], r["K"]
             c0, n0, t0 = int(e.I[K.I_COLL]), int(e.I[K.I_EVENTS]), time.process_time()
             while int(e.I[K.I_EVENTS]) - n0 < sl:
-                st = e.run_block(r["times"], np.zeros(0), sl)
+                st = e.run_block(r["times"], np.zeros(0), sl - (int(e.I[K.I_EVENTS]) - n0))
                 e.I[K.I_NBUF] = 0
                 if st == K.ST_SYNC:
                     e.advance_all()
@@ -126,8 +143,8 @@ def main(argv=None) -> None:
     for r in runs:
         rate = r["coll"] / r["cpu"]
         h = hashlib.sha256(r["e"].D.tobytes()).hexdigest()[:12]
-        print(f"{r['v']:>24s}  {r['coll']} collisions  {r['cpu']:.2f} s CPU  {rate / 1e6:.3f} M coll/s "
-              f"({rate / ref:.3f})  state {h}")
+        print(f"{r['v']:>24s}  {r['coll']} collisions  {r['cpu']:.2f} s CPU  "
+              f"{rate / 1e6:.3f} M coll/s ({rate / ref:.3f})  state {h}")
 
 
 if __name__ == "__main__":

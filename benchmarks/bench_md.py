@@ -192,7 +192,8 @@ def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0):
     rate, res = bench_rate("large", cfg, repeat)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"large    peak RSS {rss:.0f} MB")
-    big = steady_rate(cfg, repeat)
+    # best of 3 (10 s each): a single run caught a slow phase of the machine too often
+    big = steady_rate(cfg, max(repeat, 3))
     print(f"large    steady state (event loop incl. syncs, setup excluded): N=1e4 {small[0] / 1e6:.3f} M coll/s, "
           f"N=1e6 {big[0] / 1e6:.3f} M coll/s (setup {big[2]:.1f} s CPU): cost per collision "
           f"{small[0] / big[0]:.2f}x that at N=1e4")

@@ -93,12 +93,13 @@ def test_runner_up_is_the_second_block_minimum():
         Q.queue_update(top, et, hh, hb, bt)
 
 
-def test_next_two_are_the_second_and_third_block_minima():
+@pytest.mark.parametrize("n", [16 * 1, 16 * 3, 16 * 17, 16 * 33, 16 * 160, 4000])
+def test_next_two_are_the_second_and_third_block_minima(n):
     """queue_next_two (the look-ahead's guesses for the next two events) names the particles of
     the blocks with the second- and third-earliest minima: in a heap the third is a child of the
-    root or of the second. Distinct random times, many blocks, the queue updated as in the loop."""
-    rng = np.random.default_rng(6)
-    n = 4000
+    root or of the second. Distinct random times, heaps of 1 to 250 blocks (incomplete last
+    levels: the child ranges must stop at the heap's end), the queue updated as in the loop."""
+    rng = np.random.default_rng(n)
     et = rng.exponential(size=n)
     hh, hb, bt = Q.allocate(n, _zeros)
     Q.queue_build(et, hh, hb, bt)
@@ -108,7 +109,12 @@ def test_next_two_are_the_second_and_third_block_minima():
         order = np.argsort(bt, kind="stable")
         assert order[0] == top >> bsh
         r1, r2 = Q.queue_next_two(hh, hb)
-        assert (r1, r2) == (hb[order[1], Q.ARG], hb[order[2], Q.ARG])
+        if order.size >= 3:
+            assert (r1, r2) == (hb[order[1], Q.ARG], hb[order[2], Q.ARG])
+        elif order.size == 2:
+            assert r1 == hb[order[1], Q.ARG]
+        else:  # a single block: the root's particle
+            assert r1 == r2 == top
         et[top] = t + rng.exponential()
         Q.queue_update(top, et, hh, hb, bt)
         j = int(rng.integers(n))
@@ -173,8 +179,9 @@ def test_prefetch_intrinsic_emits_llvm_prefetch_and_changes_nothing():
 
 
 def test_lookahead_prefetch_leaves_the_trajectory_unchanged():
-    """The large-N prefetch pipeline (Q_LOOKAHEAD, on above kernel.LOOKAHEAD_N disks) forced on for a small scene with a moving piston: bit-identical
-    state and counters to the run without it."""
+    """The large-N loop and its prefetch pipeline (Q_LOOKAHEAD, on above kernel.LOOKAHEAD_N
+    disks) forced on for a small scene with a moving piston: bit-identical state and counters
+    to the run without it."""
     from piston_cli.config import from_dict
     from piston_cli.md import engine, kernel as K
 
@@ -198,5 +205,9 @@ def test_lookahead_prefetch_leaves_the_trajectory_unchanged():
         # compared bit for bit (D holds the integer link column as int64 bits: -1 is a NaN)
         out.append((eng.D.view(np.int64).copy(), eng.S.copy(), eng.I.copy()))
     assert out[0][2][K.I_COLL] > 1000 and out[0][2][K.I_PCOLL] > 10
+    # the two loops really differ in their frozen constant (kernel._specialised)
+    assert not K.run_block.py_func.__globals__["LOOKAHEAD"]
+    assert K.run_block_lookahead.py_func.__globals__["LOOKAHEAD"]
+    assert len(K.run_block_lookahead.signatures) == 1
     for a, b in zip(out[0], out[1]):
         assert np.array_equal(a, b)

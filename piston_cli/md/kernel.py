@@ -687,14 +687,16 @@ def _cross_cell(i, DI, G, EI, head, Q, I):
 # ============================================================================ look-ahead
 @njit(cache=True, inline="always", error_model="numpy")
 def _prefetch_heads(i, G, head, Q):
-    """Request the cell-head lines of disk i's three cell columns."""
+    """Request the cell-head lines of disk i's three cell columns: both ends of each column's
+    three heads (24 bytes, on two lines in 2 of 8 alignments; requesting both ends measured
+    +2-7 % at N = 1e6, three paired runs of three)."""
     s = G[i * NG + SIDE]
     ny = Q[Q_NY + s]
     c = G[i * NG + CELL]
     last = head.shape[1] - 1
-    prefetch(head[s], min(max(c - ny - 1, 0), last))
-    prefetch(head[s], min(max(c - 1, 0), last))
-    prefetch(head[s], min(max(c + ny - 1, 0), last))
+    for dc in range(-1, 2):
+        prefetch(head[s], min(max(c + dc * ny - 1, 0), last))
+        prefetch(head[s], min(max(c + dc * ny + 1, 0), last))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -865,7 +867,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps,
         if lookahead:
             nt = queue_top(hh, hb)[0]
             r1, r2 = queue_next_two(hh, hb)
-            prefetch(D, min(r2, N - 1) * ND)
+            prefetch(D, max(min(r2, N - 1), 0) * ND)  # r2 = N is the piston: no D row
             prefetch(G, r2 * NG)
             if r1 < N:
                 if EI[r1 * NG + ETYPE] == EV_DISK:

@@ -908,7 +908,7 @@ def _specialised(pyfunc, name, **constants):
     values: numba freezes globals at compile time, so the copy is a separate loop with its own
     constants (and its own cache files, named after ``name``), compiled only when called.
 
-    Why not the alternatives (measured): a run-time flag cost the N = 1e4 loop 1-3 % (the dense
+    Why not the alternatives (measured): a run-time flag cost the N = 1e4 loop 2-4 % (the dense
     target is at the line); a common body with inline="always" called by two thin wrappers
     doubled the cold compile of fig. 1 (22 -> 41 s); ``numba.literally`` on the flag did not
     finish compiling."""

@@ -223,8 +223,12 @@ def _crossing_time(k, n, width, pos, vel):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def predict(i, t, scan, D, DI, G, GF, et, EI, head, P, Q, S):
+def predict(i, t, scan, D, DI, G, GF, et, EI, head, P, Q, S, prefetched=False):
     """New event of disk i, which is at time t (D[i * ND + TL] == t).
+
+    prefetched: the caller already requested the first disks of i's 9 cells (the look-ahead
+    loop does, an event early, for the event's disk and its partner; not for a disk hit by the
+    moving piston, which then goes without), so a full scan does not request them again.
 
     scan = -1: full prediction (all 9 neighbour cells); scan = 0..3: the disk just crossed into
     its cell in direction scan, only the newly adjacent cells are scanned and the cached best
@@ -259,9 +263,10 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, P, Q, S):
         bj = -1
         # request the first disk of each of the 9 cells before walking the lists: the loads
         # then overlap instead of waiting for each other behind the data-dependent loop exits
-        for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
-            for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                prefetch(D, max(head[side, ix * ny + iy], 0) * ND)
+        if not prefetched:
+            for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
+                for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                    prefetch(D, max(head[side, ix * ny + iy], 0) * ND)
         for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
             for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
                 best, bj = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
@@ -845,7 +850,8 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps,
             idx = p1 if k == 0 else p2
             if idx < 0:
                 continue
-            predict(idx, te, scan1 if k == 0 else -1, D, DI, G, GF, et, EI, head, P, Q, S)
+            predict(idx, te, scan1 if k == 0 else -1, D, DI, G, GF, et, EI, head, P, Q, S,
+                    lookahead)
             queue_update(idx, et, hh, hb, bt)
             if not fixed and not rescan_piston:
                 if _piston_check(idx, te, D, G, et, EI, P, Q, S, I):

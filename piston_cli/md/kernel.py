@@ -73,7 +73,7 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 INLINED_SOURCES = {
     "prefetch.py": "b5bd00c55ee8e185",
     "queue.py": "0f3503fb3c7da514",
-    "rules.py": "9d1670dda0d29f10",
+    "rules.py": "e0c993b8f885916f",
 }
 
 # ---- per-disk float columns D[i, :] (one 64-byte line: what a neighbour scan reads is here,

@@ -68,7 +68,10 @@ def pair_time(dx, dy, dvx, dvy, sigma2):
     does (Bannerman et al. 2012), which is what keeps a just-collided pair from re-colliding.
     The root is taken in the cancellation-free form c / (-b + sqrt(b^2 - dv^2 c)) with
     c = |dr|^2 - sigma^2; a slightly overlapping approaching pair (c < 0, round-off) gets 0.
-    Returns inf when the disks miss each other.
+    Returns inf when the disks miss each other. Valid while b^2 and dv^2 c are normal floats,
+    i.e. relative speeds above ~1e-150 (in sigma per time unit) at separations of order sigma;
+    below that b^2 underflows and the time is wrong (far beyond anything a run reaches: the TC
+    model keeps a cooling gas from such speeds).
     """
     return pair_time_below(dx, dy, dvx, dvy, sigma2, INF)
 

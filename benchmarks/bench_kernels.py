@@ -36,15 +36,15 @@ CALLS = 2_000_000
 
 
 @njit(**K.NO_NRT)
-def _full(order, D, DI, G, GF, et, EI, head, P, Q, S):
+def _full(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
     for i in order:
-        K.predict(i, D[i * K.ND + K.TL], -1, D, DI, G, GF, et, EI, head, P, Q, S)
+        K.predict(i, D[i * K.ND + K.TL], -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
 
 
 @njit(**K.NO_NRT)
-def _partial(order, D, DI, G, GF, et, EI, head, P, Q, S):
+def _partial(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
     for i in order:
-        K.predict(i, D[i * K.ND + K.TL], i & 3, D, DI, G, GF, et, EI, head, P, Q, S)
+        K.predict(i, D[i * K.ND + K.TL], i & 3, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
 
 
 @njit(cache=True, inline="always")
@@ -58,7 +58,7 @@ def _cell_of(i, G, Q):
 
 
 @njit(**K.NO_NRT)
-def _walk(order, D, DI, G, GF, et, EI, head, P, Q, S):
+def _walk(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
     """The 9 cell lists of a full prediction, walked without evaluating the pairs."""
     acc = 0
     for i in order:
@@ -73,7 +73,7 @@ def _walk(order, D, DI, G, GF, et, EI, head, P, Q, S):
 
 
 @njit(**K.NO_NRT)
-def _scan(order, D, DI, G, GF, et, EI, head, P, Q, S):
+def _scan(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
     """The 9 cell lists walked with the pair times (no walls, crossings or writes)."""
     acc = 0
     sigma2 = P[K.P_SIGMA] * P[K.P_SIGMA]
@@ -138,7 +138,7 @@ def main(argv=None):
         eng.advance_all()
         eng.rebuild()  # a sync point: renumbered in cell order, as after every sync
         e = eng
-        args = (order, e.Df, e.DI, e.Gf, e.GF, e.et, e.Gf, e.head, e.P, e.Q, e.S)
+        args = (order, e.Df, e.DI, e.Gf, e.GF, e.et, e.Gf, e.head, e.P, e.Q, e.S, e.bl, e.bh, e.I)
         occ = N / (2 * e.Q[K.Q_NX] * e.Q[K.Q_NY])
         print(f"area fraction {eta}, N = {N}: cells {e.P[K.P_WX]:.2f} sigma wide, "
               f"{2 * occ:.2f} disks per cell of a chamber's region")

@@ -130,7 +130,7 @@ def _child(args, env):
                             stderr=subprocess.PIPE, text=True)
 
 
-KILL_T_END = 4000.0
+KILL_T_END = 12000.0
 
 
 def test_kill_9_leaves_readable_file_and_resumable_checkpoint(tmp_path):

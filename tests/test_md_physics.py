@@ -211,3 +211,31 @@ def test_same_seed_same_output():
     assert np.array_equal(a.time, b.time)
     for k in a.values:
         assert np.array_equal(a[k], b[k]), k
+
+
+# ------------------------------------------------------------------------------ deferred crossings
+@pytest.mark.parametrize("M", [50.0, "inf"])
+def test_deferred_crossings_follow_the_exact_trajectory(M, monkeypatch):
+    """Cell crossings run at ticks (kernel.py, "deferred crossings") miss no collision: the same
+    dilute run with every crossing an exact event of the queue (and the denser grid that goes
+    with it) has the same collisions, and the positions at every snapshot agree to round-off
+    (before the gas's chaos has amplified it: the difference grows ~10x per time unit here, and
+    two exact runs on different grids differ by 4e-10 sigma at t = 5, 1e-6 at t = 10)."""
+    from piston_cli.md import engine
+
+    cfg = from_dict(with_snapshots(dict(N1=300, N2=300, alpha=0.95, M=M, Lx=120.0, Ly=60.0,
+                                        T1=1.0, T2=2.0, t_end=6.0), n=4))
+    res_d, w_d = run_in_memory(cfg)
+    assert w_d.attrs["md_deferred_crossings"] > 0.9 * w_d.attrs["md_cell_crossings"] > 0
+    check_frames(cfg, w_d)
+    monkeypatch.setattr(engine, "DEFER_MIN_WIDTH", math.inf)
+    res_e, w_e = run_in_memory(cfg)
+    assert w_e.attrs["md_deferred_crossings"] == 0 < w_e.attrs["md_cell_crossings"]
+    assert res_d.collisions == res_e.collisions > 500
+    assert res_d.wall_collisions == res_e.wall_collisions
+    assert res_d.piston_collisions == res_e.piston_collisions > 0
+    assert len(w_d.frames) == len(w_e.frames) == 5
+    for (t1, p1, _), (t2, p2, _) in zip(w_d.frames, w_e.frames):
+        assert t1 == t2
+        assert np.max(np.abs(p1 - p2)) < 1e-7, f"t={t1}"
+    assert np.max(np.abs(w_d["piston/position"] - w_e["piston/position"])) < 1e-7

@@ -28,7 +28,9 @@ same for the right gas (pushing to -x) plus the reservoir force F2 = P2 Ly when 
 first sample has force 0 (plus F2). ``energy/piston`` is M V^2/2 only; with a reservoir the work
 F2 (X(0) - X) is not included, so kinetic + piston + dissipated + F2 X is the conserved sum.
 ``events`` counts every event of the queue (collisions, wall and piston contacts, cell crossings,
-zone changes and re-predictions of stale events).
+zone changes and re-predictions of stale events); cell crossings run at ticks in dilute chambers
+(kernel.py, "deferred crossings") are not queue events: they are counted in the output's
+``md_cell_crossings`` and ``md_deferred_crossings`` attributes.
 """
 
 from __future__ import annotations
@@ -114,6 +116,18 @@ def sync_interval(cfg: RunConfig) -> int:
 
 #: mean number of disks per cell aimed at (cells are never smaller than sigma)
 CELL_OCCUPANCY = 0.7
+#: deferred crossings (kernel.py) on a side whose cells are at least this many sigma wide
+DEFER_MIN_WIDTH = 1.5
+#: mean number of disks per cell aimed at where that gives cells wide enough to defer crossings
+#: (dilute benchmark, area fraction 0.03: 0.3 / 0.4 / 0.5 / 0.7 -> 0.93 / 0.94 / 0.92 / 0.86 M
+#: coll/s)
+DEFER_OCCUPANCY = 0.4
+#: tolerance per axis, as a fraction of (cell width - sigma) (below 1/2: no collision is missed)
+DEFER_TOLERANCE = 0.45
+#: the tick lets a disk at this many times its chamber's rms speed per axis qualify
+DEFER_SPEEDS = 3.0
+#: buckets in the ring of ticks (a power of 2): crossings further ahead are exact events
+DEFER_BUCKETS = 1024
 #: each chamber may have at least this many cells (more cells cost 8 bytes each, nothing else)
 CELL_CAP_MIN = 1 << 18
 #: wall-clock length of one kernel call aimed at (stop requests and progress stay timely)
@@ -162,6 +176,9 @@ def _grid(cfg: RunConfig, side: int, X: float, cap: int) -> tuple[int, int, floa
         return 1, 1, cfg.Lx, cfg.Ly
     n = N / (length * cfg.Ly)
     w = max(sigma * (1.0 + 1e-9), math.sqrt(CELL_OCCUPANCY / n))
+    if math.sqrt(DEFER_OCCUPANCY / n) >= DEFER_MIN_WIDTH * sigma:
+        # deferred crossings (set_deferral) make a crossing cheap: smaller cells pay
+        w = math.sqrt(DEFER_OCCUPANCY / n)
     while True:
         nx = max(1, int(cfg.Lx / w))
         ny = max(1, int(cfg.Ly / w))
@@ -209,6 +226,9 @@ class _Engine:
         self.GF = self.Gf.view(np.float64)
         self.head = np.full((2, self.cell_cap), -1, np.int64)
         self.hh, self.hb, self.bt = event_queue.allocate(N + 1, _aligned_zeros)
+        # deferred cell crossings (kernel.py): per-disk bucket links, and the ring of buckets
+        self.bl = np.full(N * K.NB, -1, np.int64)
+        self.bh = np.full(DEFER_BUCKETS, -1, np.int64)
         P = np.zeros(K.NP)
         P[K.P_SIGMA] = cfg.sigma
         P[K.P_M] = cfg.m
@@ -282,12 +302,44 @@ class _Engine:
             self.P[K.P_WX + side] = wx
             self.P[K.P_WY + side] = wy
         self.P[K.P_ZONE] = 0.5 * min(self.P[K.P_WX], self.P[K.P_WX + 1])
+        self.set_deferral()
+
+    def set_deferral(self) -> None:
+        """Crossing tolerances and the tick of deferred crossings (kernel.py) for the current
+        grids and velocities (at sync points only: a function of the synchronised state).
+
+        A side defers its crossings when its cells are at least DEFER_MIN_WIDTH sigma wide
+        (dilute gases, where crossings are most of the events); the tolerance is a little under
+        half of what the cells exceed sigma by. The tick is the shortest time in which a disk
+        at DEFER_SPEEDS times its chamber's rms speed per axis crosses its tolerance: such disks
+        always qualify, faster ones when the tick happens to come soon enough."""
+        P, Q, D, N = self.P, self.Q, self.D, self.N
+        sigma = self.cfg.sigma
+        tau = math.inf
+        side = self.G[:N, K.SIDE]
+        for s in (0, 1):
+            P[K.P_DX + s] = 0.0
+            P[K.P_DY + s] = 0.0
+            wx, wy = P[K.P_WX + s], P[K.P_WY + s]
+            on = side == s
+            if min(wx, wy) < DEFER_MIN_WIDTH * sigma or not on.any():
+                continue
+            v = math.sqrt(float(np.mean(D[:N, K.VX][on] ** 2 + D[:N, K.VY][on] ** 2)) / 2.0)
+            if not v > 0.0:
+                continue
+            dx = DEFER_TOLERANCE * (wx - sigma)
+            dy = DEFER_TOLERANCE * (wy - sigma)
+            P[K.P_DX + s] = dx
+            P[K.P_DY + s] = dy
+            tau = min(tau, min(dx, dy) / (DEFER_SPEEDS * v))
+        P[K.P_TAU] = tau if math.isfinite(tau) else 0.0
+        P[K.P_TAUINV] = 1.0 / tau if math.isfinite(tau) else 0.0
 
     def rebuild(self) -> None:
         self.set_grids()
         K.sort_by_cell(self.Df, self.Gf, self.perm, self.P, self.Q)
         K.rebuild(self.Df, self.DI, self.Gf, self.GF, self.et, self.Gf, self.head, self.hh, self.hb, self.bt,
-                  self.P, self.Q, self.S, self.I)
+                  self.bl, self.bh, self.P, self.Q, self.S, self.I)
         self.I[K.I_SYNC_N0] = self.I[K.I_EVENTS]
 
     def advance_all(self) -> None:
@@ -297,8 +349,8 @@ class _Engine:
         # the large-N loop (its prefetch pipeline) is a separate compilation (kernel._specialised)
         loop = K.run_block_lookahead if self.Q[K.Q_LOOKAHEAD] else K.run_block
         return int(loop(self.Df, self.DI, self.Gf, self.GF, self.et, self.Gf, self.head, self.hh, self.hb, self.bt,
-                               self.P, self.Q, self.S, self.I, times, snaps, self.outt, self.out,
-                               self.outi, budget))
+                        self.bl, self.bh, self.P, self.Q, self.S, self.I, times, snaps, self.outt,
+                        self.out, self.outi, budget))
 
     def positions(self, t_abs: float):
         N = self.N
@@ -439,6 +491,7 @@ def _attrs(eng: _Engine, writer, reason: str) -> None:
         md_piston_collisions=int(I[K.I_PCOLL]),
         md_wall_collisions=int(I[K.I_WCOLL]),
         md_cell_crossings=int(I[K.I_NCROSS]),
+        md_deferred_crossings=int(I[K.I_NDEFER]),
         md_stale_events=int(I[K.I_NSTALE]),
         md_piston_rescans=int(I[K.I_NZONE]),
         md_t=eng.t_now,

@@ -21,6 +21,9 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
   x-major cells so a column of cells is a contiguous index range, with cell-crossing events.
   Each disk caches its best disk-disk candidate, so a cell crossing scans only the newly
   adjacent cells (unless that candidate went stale).
+* Deferred crossings: where the cells are at least 1.5 sigma wide, a disk may be a tolerance
+  outside its cell, so crossings run at fixed ticks, many at once, outside the event queue
+  (``run_tick``, section "deferred crossings").
 * The moving piston owns one event: the earliest of its contacts with the disks in its "zone"
   (the cell columns it can reach while it stays within ``P_ZONE`` of the zone centre), its
   leaving the zone, and its reaching a wall. Disk events never involve the moving piston. When V
@@ -101,13 +104,17 @@ EV_CELL = 5  # cell crossing, EPART = direction 0:+x 1:-x 2:+y 3:-y
 EV_PDISK = 6  # (piston event) moving piston hits disk EPART
 EV_PWALL = 7  # (piston event) piston hits a box wall
 EV_ZONE = 8  # (piston event) piston leaves its zone
+EV_REPREDICT = 9  # re-predict the disk from scratch (a deferred crossing met a stale candidate)
 
 # ---- float parameters P (cell sizes per side s: P[P_WX + s], P[P_WY + s])
 P_SIGMA, P_M, P_MP, P_ALPHA, P_TC, P_LX, P_LY, P_ACC = 0, 1, 2, 3, 4, 5, 6, 7
 P_ZONE, P_STALL_REL, P_WALL_DIST, P_TRATIO, P_F2 = 8, 9, 10, 11, 12
 P_WX, P_WY = 13, 15  # 13, 14 and 15, 16
 P_STALL_DT = 17  # a window of stall_events events shorter than this is a stall (rate explosion)
-NP = 18
+P_DX, P_DY = 18, 20  # 18, 19 and 20, 21: crossing tolerance of side s per axis (0: exact crossings)
+P_TAU = 22  # tick of the deferred crossings (0: none deferred)
+P_TAUINV = 23  # 1 / P_TAU
+NP = 24
 # ---- int parameters Q (cell counts per side s: Q[Q_NX + s], Q[Q_NY + s])
 Q_N, Q_N1, Q_N2, Q_FIXED, Q_STALL_EVENTS, Q_SYNC_EVENTS, Q_MAX_EVENTS = range(7)
 Q_NX, Q_NY = 7, 9  # 7, 8 and 9, 10
@@ -116,12 +123,15 @@ NQ = 12
 # ---- float state S
 S_T, S_TBASE, S_X, S_V, S_TP, S_XZ, S_KE1, S_KE2, S_EDISS, S_IMP1, S_IMP2 = range(11)
 S_TPREV, S_STALL_T0, S_TSTOP = 11, 12, 13
+S_TBUCKET = 14  # time of the next non-empty tick of deferred crossings (inf: none)
 NS = 16
 # ---- int state I
 I_EVENTS, I_COLL, I_TC, I_PCOLL, I_WCOLL, I_ISAMPLE, I_ISNAP, I_NBUF = range(8)
 I_STALL_N0, I_SYNC_N0, I_PCNT, I_HAVE_PREV = 8, 9, 10, 11
 I_ZC0, I_ZC1 = 12, 14  # zone columns of side s: [I[I_ZC0 + s], I[I_ZC1 + s]]
 I_NCROSS, I_NSTALE, I_NZONE = 16, 17, 18  # diagnostics: cell crossings, stale events, zone scans
+I_KCUR, I_KNEXT = 19, 20  # deferred crossings: the first tick not yet run, the first non-empty one
+I_NDEFER = 21  # diagnostics: cell crossings run at a tick (included in I_NCROSS)
 NI = 24
 
 # ---- sample buffer columns (float) and (int)
@@ -212,6 +222,32 @@ def _scan_cell(i, j, t, x, y, u, w, sigma2, best, bj, D, DI):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _scan_strip(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, bj, bc, D, DI, head):
+    """Scan the strip of cells newly adjacent to disk i's cell (cx, cy) after it crossed into it
+    in direction scan (one column for a crossing along x, one row along y) against the best
+    candidate so far (best, from t; partner bj with counter bc)."""
+    if scan < 2:
+        ix0 = cx + 1 if scan == 0 else cx - 1
+        ix1 = ix0 + 1
+        iy0 = cy - 1
+        iy1 = cy + 2
+    else:
+        ix0 = cx - 1
+        ix1 = cx + 2
+        iy0 = cy + 1 if scan == 2 else cy - 1
+        iy1 = iy0 + 1
+    for ix in range(max(ix0, 0), min(ix1, nx)):
+        for iy in range(max(iy0, 0), min(iy1, ny)):
+            b2, j2 = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
+                                best, -1, D, DI)
+            if j2 >= 0:
+                best = b2
+                bj = j2
+                bc = int(D[j2 * ND + CNT])
+    return best, bj, bc
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _crossing_time(k, n, width, pos, vel):
     """Time until a disk at pos, moving at vel along one axis of its grid, leaves cell k of n
     cells of this width (inf at the grid's edge, which is a wall, or if vel = 0). Selects, no
@@ -222,8 +258,97 @@ def _crossing_time(k, n, width, pos, vel):
     return tt if (ok and vel != 0.0) else INF
 
 
+# ============================================================================ deferred crossings
+# A cell crossing changes no velocity: it only moves the disk to its new cell list (so that disks
+# moving near it find it) and scans the newly adjacent cells (so that it finds them). Where the
+# cells are wider than sigma that need not happen at the exact crossing time: if every disk is at
+# most P_DX (P_DY) outside its cell along x (y), with 2 P_DX < wx - sigma, two disks in cells that
+# are not adjacent are still more than sigma apart, so no collision can be missed. A crossing is
+# therefore run at the first tick k * P_TAU after it (ticks are fixed times, so the trajectory is
+# a function of the state at the last sync point, not of where blocks end) provided the disk is
+# still inside that tolerance then; all crossings of one tick are run together, outside the event
+# queue (a ring of bucket lists, one per tick), so they cost neither a queue update nor, unless
+# the scan of the new cells finds an earlier collision, a change of the disk's event. A crossing
+# that does not qualify (a fast disk, one too far ahead) is an exact event as before.
+# bl[i * NB + ...]: the disk's bucket links (next, prev), its tick (-1: in no bucket) and the
+# direction of its crossing; bh[k & (B - 1)]: the first disk of tick k's bucket (B a power of 2).
+BN, BP, BK, BD = 0, 1, 2, 3
+NB = 4
+#: I[I_KNEXT] when no bucket holds a disk
+K_NONE = 1 << 62
+
+
 @njit(cache=True, inline="always", error_model="numpy")
-def predict(i, t, scan, D, DI, G, GF, et, EI, head, P, Q, S, prefetched=False):
+def _crossing_time_inv(k, n, width, pos, vel, ivel):
+    """_crossing_time with a multiply by ivel = 1 / vel instead of the division."""
+    up = vel > 0.0
+    tt = ((k + 1 if up else k) * width - pos) * ivel
+    ok = (k < n - 1) if up else (k > 0)
+    return tt if (ok and vel != 0.0) else INF
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _bucket_unlink(i, bl, bh):
+    n = bl[i * NB + BN]
+    p = bl[i * NB + BP]
+    if p >= 0:
+        bl[p * NB + BN] = n
+    else:
+        bh[bl[i * NB + BK] & (bh.shape[0] - 1)] = n
+    if n >= 0:
+        bl[n * NB + BP] = p
+    bl[i * NB + BK] = -1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _bucket_try(i, t, tc, dirc, tl, bl, bh, P, S, I):
+    """Defer disk i's crossing (in direction dirc, tc after t) to the first tick at or after it,
+    if that tick comes before tl (from t), when the disk leaves its cell's tolerance, and lies
+    within the ring. Returns whether it did. (The tick is found with a multiply by 1 / tau: a
+    tick a rounding error before the crossing is as good, the tolerance holds on both sides.)"""
+    # the ring starts at the first tick not yet run; ticks before now that hold no disk are
+    # past too (without this, a ring that ran empty would stay behind and refuse every disk)
+    kc = max(I[I_KCUR], int(min(float(I[I_KNEXT]), math.floor(t * P[P_TAUINV]))))
+    I[I_KCUR] = kc
+    kf = max(math.ceil((t + tc) * P[P_TAUINV]), float(kc))
+    if kf - kc >= bh.shape[0]:
+        return False
+    tk = kf * P[P_TAU]
+    if not tk <= t + tl:
+        return False
+    k = int(kf)
+    slot = k & (bh.shape[0] - 1)
+    f = bh[slot]
+    bl[i * NB + BN] = f
+    bl[i * NB + BP] = -1
+    if f >= 0:
+        bl[f * NB + BP] = i
+    bh[slot] = i
+    bl[i * NB + BK] = k
+    bl[i * NB + BD] = dirc
+    if k < I[I_KNEXT]:
+        I[I_KNEXT] = k
+        S[S_TBUCKET] = tk
+    return True
+
+
+@njit(**NO_NRT)
+def _defer_schedule(i, t, tc, dirc, tcx, tcy, u, w, side, bl, bh, P, S, I):
+    """predict's part on a side with deferred crossings: void disk i's deferred crossing, and
+    defer its new one (tc after t, in direction dirc; inf: none comes first) if it qualifies.
+    Returns whether it did. Called, not inlined: inlined, it added ~3 s to the event loop's
+    compile time."""
+    if bl[i * NB + BK] >= 0:
+        _bucket_unlink(i, bl, bh)
+    if tc < INF:
+        # before the disk is more than the tolerance outside its cell on either axis
+        tl = min(tcx + P[P_DX + side] / abs(u), tcy + P[P_DY + side] / abs(w))
+        return _bucket_try(i, t, tc, dirc, tl, bl, bh, P, S, I)
+    return False
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetched=False):
     """New event of disk i, which is at time t (D[i * ND + TL] == t).
 
     prefetched: the caller already requested the first disks of i's 9 cells (the look-ahead
@@ -277,25 +402,8 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, P, Q, S, prefetched=False):
         bj = G[i * NG + CP]
         bc = G[i * NG + CC]
         best = GF[i * NG + CT] - t if bj >= 0 else INF
-        # the strip of newly adjacent cells: one column (crossing along x) or one row (along y)
-        if scan < 2:
-            ix0 = cx + 1 if scan == 0 else cx - 1
-            ix1 = ix0 + 1
-            iy0 = cy - 1
-            iy1 = cy + 2
-        else:
-            ix0 = cx - 1
-            ix1 = cx + 2
-            iy0 = cy + 1 if scan == 2 else cy - 1
-            iy1 = iy0 + 1
-        for ix in range(max(ix0, 0), min(ix1, nx)):
-            for iy in range(max(iy0, 0), min(iy1, ny)):
-                b2, j2 = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
-                                    best, -1, D, DI)
-                if j2 >= 0:
-                    best = b2
-                    bj = j2
-                    bc = int(D[j2 * ND + CNT])
+        best, bj, bc = _scan_strip(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best,
+                                   bj, bc, D, DI, head)
         bt = t + best
     if bj >= 0:
         GF[i * NG + CT] = bt
@@ -331,17 +439,28 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, P, Q, S, prefetched=False):
     if tt < tbest:
         tbest = max(tt, 0.0)
         typ = EV_WALLY
-    # ---- cell crossings
-    tt = _crossing_time(cx, nx, wx, x, u)
-    if tt < tbest:
-        tbest = max(tt, 0.0)
+    # ---- cell crossings (the same comparisons as two events in a row would make)
+    tc = INF
+    dirc = 0
+    tb2 = tbest
+    tcx = _crossing_time(cx, nx, wx, x, u)
+    if tcx < tb2:
+        tc = max(tcx, 0.0)
+        tb2 = tc
+        dirc = 0 if up else 1
+    tcy = _crossing_time(cy, ny, wy, y, w)
+    if tcy < tb2:
+        tc = max(tcy, 0.0)
+        dirc = 2 if vp else 3
+    if P[P_DX + side] > 0.0:
+        # deferred crossings on this side: the old one is void, the new one may go to a tick
+        # before the disk is more than the tolerance outside its cell on either axis
+        if _defer_schedule(i, t, tc, dirc, tcx, tcy, u, w, side, bl, bh, P, S, I):
+            tc = INF
+    if tc < INF:
+        tbest = tc
         typ = EV_CELL
-        part = 0 if up else 1
-    tt = _crossing_time(cy, ny, wy, y, w)
-    if tt < tbest:
-        tbest = max(tt, 0.0)
-        typ = EV_CELL
-        part = 2 if vp else 3
+        part = dirc
 
     if typ == EV_DISK:
         et[i] = bt
@@ -385,8 +504,9 @@ def _set_zone(S, P, Q, I):
     """Zone columns of each side's grid: those a disk can touch the piston from while the piston
     stays within P_ZONE of the zone centre S_XZ."""
     eps = 1e-9 * P[P_SIGMA]
-    reach = P[P_ZONE] + 0.5 * P[P_SIGMA] + eps
     for s in range(2):
+        # a disk may be up to P_DX outside its cell (deferred crossings)
+        reach = P[P_ZONE] + 0.5 * P[P_SIGMA] + eps + P[P_DX + s]
         nx = Q[Q_NX + s]
         c0 = int(math.floor((S[S_XZ] - reach) / P[P_WX + s]))
         c1 = int(math.floor((S[S_XZ] + reach) / P[P_WX + s]))
@@ -496,13 +616,20 @@ def sort_by_cell(D, G, perm, P, Q):
 
 
 @njit(**NO_NRT)
-def rebuild(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I):
+def rebuild(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     """Rebuild cells, energies and all events from the disks' positions (all at S_T)."""
     N = Q[Q_N]
     m = P[P_M]
     t = S[S_T]
     for s in range(2):
         head[s, : Q[Q_NX + s] * Q[Q_NY + s]] = -1
+    # no deferred crossing survives a sync; ticks count from the new time base
+    bh[:] = -1
+    for i in range(N):
+        bl[i * NB + BK] = -1
+    I[I_KCUR] = 0
+    I[I_KNEXT] = K_NONE
+    S[S_TBUCKET] = INF
     ke1 = 0.0
     ke2 = 0.0
     for i in range(N):
@@ -517,7 +644,7 @@ def rebuild(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I):
     S[S_KE2] = ke2
     I[I_PCNT] = 0
     for i in range(N):
-        predict(i, t, -1, D, DI, G, GF, et, EI, head, P, Q, S)
+        predict(i, t, -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
     S[S_XZ] = _piston_at(t, S, P)[0]
     _set_zone(S, P, Q, I)
     piston_full(t, D, DI, G, et, EI, head, P, Q, S, I)
@@ -672,8 +799,15 @@ def _hit_wall(i, typ, t, D, G, P, I):
 @njit(cache=True, inline="always", error_model="numpy")
 def _cross_cell(i, DI, G, EI, head, Q, I):
     """Disk i crosses into the neighbouring cell in direction EI[i * NG + EPART]; returns it."""
-    I[I_NCROSS] += 1
     dirn = EI[i * NG + EPART]
+    _move_cell(i, dirn, DI, G, head, Q, I)
+    return dirn
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _move_cell(i, dirn, DI, G, head, Q, I):
+    """Move disk i to the neighbouring cell in direction dirn (0: +x, 1: -x, 2: +y, 3: -y)."""
+    I[I_NCROSS] += 1
     c = G[i * NG + CELL]
     ny = Q[Q_NY + G[i * NG + SIDE]]
     if dirn == 0:
@@ -686,7 +820,123 @@ def _cross_cell(i, DI, G, EI, head, Q, I):
         c2 = c - 1
     _cell_remove(i, DI, G, head)
     _cell_insert(i, c2, DI, G, head)
-    return dirn
+
+
+#: called, not inlined, from the deferred crossings (run_tick): they need a queue update or a
+#: piston check only now and then, and inlining them there doubled run_tick's compile time
+_queue_update_call = njit(**NO_NRT)(queue_update.py_func)
+
+
+@njit(**NO_NRT)
+def _piston_check_call(i, t, D, G, et, EI, P, Q, S, I):
+    return _piston_check(i, t, D, G, et, EI, P, Q, S, I)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
+    """Run disk i's deferred crossing at the tick time tp (the disk is then past its cell's edge
+    and within the tolerance): move it to its new cell, scan the newly adjacent cells, and
+    change its event (and the queue) only if that found an earlier collision or if its next
+    crossing cannot be deferred too. The caller unlinked it from its bucket."""
+    _advance(i, tp, D)
+    dirn = bl[i * NB + BD]
+    bl[i * NB + BK] = -1
+    _move_cell(i, dirn, DI, G, head, Q, I)
+    I[I_NDEFER] += 1
+    bj = G[i * NG + CP]
+    if bj >= 0 and D[bj * ND + CNT] != G[i * NG + CC]:
+        # the cached candidate went stale: the old neighbourhood must be scanned again, which
+        # the event loop does (one call site of the full prediction)
+        et[i] = tp
+        EI[i * NG + ETYPE] = EV_REPREDICT
+        _queue_update_call(i, et, hh, hb, bt)
+        return
+    side = G[i * NG + SIDE]
+    nx = Q[Q_NX + side]
+    ny = Q[Q_NY + side]
+    wx = P[P_WX + side]
+    wy = P[P_WY + side]
+    x = D[i * ND + RX]
+    y = D[i * ND + RY]
+    u = D[i * ND + VX]
+    w = D[i * ND + VY]
+    c = G[i * NG + CELL]
+    cx = c // ny
+    cy = c - cx * ny
+    sigma = P[P_SIGMA]
+    bc = G[i * NG + CC]
+    best0 = GF[i * NG + CT] - tp if bj >= 0 else INF
+    best, bj2, bc = _scan_strip(i, dirn, cx, cy, nx, ny, side, tp, x, y, u, w, sigma * sigma,
+                                best0, bj, bc, D, DI, head)
+    changed = False
+    if bj2 != bj or best != best0:
+        GF[i * NG + CT] = tp + best
+        G[i * NG + CP] = bj2
+        G[i * NG + CC] = bc
+        if tp + best < et[i]:
+            et[i] = tp + best
+            EI[i * NG + ETYPE] = EV_DISK
+            EI[i * NG + EPART] = bj2
+            EI[i * NG + ECNT] = bc
+            changed = True
+    # the next crossing, against the disk's event (a collision or a wall: never a crossing)
+    # (times by reciprocals: a crossing time off by a rounding error changes nothing here)
+    iu = 1.0 / u
+    iw = 1.0 / w
+    tc = INF
+    dirc = 0
+    tb2 = et[i] - tp
+    tcx = _crossing_time_inv(cx, nx, wx, x, u, iu)
+    if tcx < tb2:
+        tc = max(tcx, 0.0)
+        tb2 = tc
+        dirc = 0 if u > 0.0 else 1
+    tcy = _crossing_time_inv(cy, ny, wy, y, w, iw)
+    if tcy < tb2:
+        tc = max(tcy, 0.0)
+        dirc = 2 if w > 0.0 else 3
+    tl = min(tcx + P[P_DX + side] * abs(iu), tcy + P[P_DY + side] * abs(iw))
+    if tc < INF and not _bucket_try(i, tp, tc, dirc, tl, bl, bh, P, S, I):
+        et[i] = tp + tc
+        EI[i * NG + ETYPE] = EV_CELL
+        EI[i * NG + EPART] = dirc
+        changed = True
+    if changed:
+        _queue_update_call(i, et, hh, hb, bt)
+    if Q[Q_FIXED] == 0:
+        if _piston_check_call(i, tp, D, G, et, EI, P, Q, S, I):
+            _queue_update_call(Q[Q_N], et, hh, hb, bt)
+
+
+@njit(**NO_NRT)
+def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
+    """Run the deferred crossings of the next non-empty tick (I_KNEXT, at time S_TBUCKET) and
+    find the next non-empty tick. Called by the event loop when no event comes before the tick;
+    a function of its own (one call per tick, ~1e3 crossings in the dilute benchmark), so that
+    the crossings' loop is compiled and register-allocated apart from the event loop."""
+    k = I[I_KNEXT]
+    tp = S[S_TBUCKET]
+    S[S_T] = tp
+    mask = bh.shape[0] - 1
+    i = bh[k & mask]
+    bh[k & mask] = -1
+    I[I_KCUR] = k + 1
+    I[I_KNEXT] = K_NONE
+    S[S_TBUCKET] = INF
+    while i >= 0:
+        nxt = bl[i * NB + BN]
+        # the next disk's rows arrive while this one is handled
+        prefetch(D, max(nxt, 0) * ND)
+        prefetch(G, max(nxt, 0) * NG)
+        _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I)
+        i = nxt
+    # the first non-empty tick from here: a crossing run now may have filled a later one (and
+    # set I_KNEXT to it), but one filled before may come first
+    for kk in range(I[I_KCUR], min(I[I_KCUR] + bh.shape[0], I[I_KNEXT])):
+        if bh[kk & mask] >= 0:
+            I[I_KNEXT] = kk
+            S[S_TBUCKET] = kk * P[P_TAU]
+            break
 
 
 # ============================================================================ look-ahead
@@ -723,8 +973,8 @@ def _prefetch_first_disks(i, D, G, head, Q):
 LOOKAHEAD = False
 
 
-def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps, outt, out, outi,
-               budget):
+def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times, snaps, outt, out,
+               outi, budget):
     """Run events until a block boundary; return a status code (ST_*).
 
     times: absolute sample times (all of them; the next is times[I_ISAMPLE]); snaps: absolute
@@ -780,6 +1030,10 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps,
             return ST_MAX_EVENTS
         if n_done >= budget:
             return ST_BUDGET
+        # ---- deferred cell crossings due before the next event: run the tick's whole bucket
+        if te >= S[S_TBUCKET]:
+            run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I)
+            continue
 
         # ---- one event: its own update (first request the rows of the likely next event's
         #      particle; with the look-ahead they were requested two events ago, see the tail)
@@ -828,6 +1082,8 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps,
                     p2 = j
             elif typ == EV_CELL:
                 scan1 = _cross_cell(i, DI, G, EI, head, Q, I)
+            elif typ == EV_REPREDICT:
+                pass
             elif typ == EV_FPISTON:
                 u = D[i * ND + VX]
                 D[i * ND + VX] = -u
@@ -850,8 +1106,8 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, P, Q, S, I, times, snaps,
             idx = p1 if k == 0 else p2
             if idx < 0:
                 continue
-            predict(idx, te, scan1 if k == 0 else -1, D, DI, G, GF, et, EI, head, P, Q, S,
-                    lookahead)
+            predict(idx, te, scan1 if k == 0 else -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S,
+                    I, lookahead)
             queue_update(idx, et, hh, hb, bt)
             if not fixed and not rescan_piston:
                 if _piston_check(idx, te, D, G, et, EI, P, Q, S, I):

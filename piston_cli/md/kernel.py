@@ -644,7 +644,7 @@ def rebuild(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     S[S_KE2] = ke2
     I[I_PCNT] = 0
     for i in range(N):
-        predict(i, t, -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
+        _predict_call(i, t, -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
     S[S_XZ] = _piston_at(t, S, P)[0]
     _set_zone(S, P, Q, I)
     piston_full(t, D, DI, G, et, EI, head, P, Q, S, I)
@@ -820,11 +820,6 @@ def _move_cell(i, dirn, DI, G, head, Q, I):
         c2 = c - 1
     _cell_remove(i, DI, G, head)
     _cell_insert(i, c2, DI, G, head)
-
-
-#: called, not inlined, from the deferred crossings (run_tick): they need a queue update or a
-#: piston check only now and then, and inlining them there doubled run_tick's compile time
-_queue_update_call = njit(**NO_NRT)(queue_update.py_func)
 
 
 @njit(**NO_NRT)
@@ -1183,6 +1178,13 @@ def _specialised(pyfunc, name, **constants):
     return njit(**NO_NRT)(f)
 
 
+#: called, not inlined, from the deferred crossings (run_tick): they need a queue update only now
+#: and then, and inlining it there (with the piston check) tripled run_tick's compile time
+_queue_update_call = _specialised(queue_update.py_func, "_queue_update_call")
+#: predict as a function of its own for rebuild (N calls per sync, the call costs nothing
+#: there): inlined, it was a second copy of the whole prediction to compile (-1.1 s). Copies
+#: under names of their own (_specialised) get cache files of their own.
+_predict_call = _specialised(predict.py_func, "_predict_call")
 run_block = _specialised(_run_block, "run_block")
 run_block_lookahead = _specialised(_run_block, "run_block_lookahead", LOOKAHEAD=True)
 

@@ -226,18 +226,18 @@ def _scan_strip(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, bj, 
     """Scan the strip of cells newly adjacent to disk i's cell (cx, cy) after it crossed into it
     in direction scan (one column for a crossing along x, one row along y) against the best
     candidate so far (best, from t; partner bj with counter bc)."""
-    if scan < 2:
-        ix0 = cx + 1 if scan == 0 else cx - 1
-        ix1 = ix0 + 1
-        iy0 = cy - 1
-        iy1 = cy + 2
-    else:
-        ix0 = cx - 1
-        ix1 = cx + 2
-        iy0 = cy + 1 if scan == 2 else cy - 1
-        iy1 = iy0 + 1
-    for ix in range(max(ix0, 0), min(ix1, nx)):
-        for iy in range(max(iy0, 0), min(iy1, ny)):
+    # the three cells from arithmetic and selects, not branches on the direction (a coin flip
+    # for the branch predictor); the same cells in the same order as two nested loops
+    xm = scan < 2
+    sgn = 1 - 2 * (scan & 1)
+    ix0 = cx + sgn if xm else cx - 1
+    iy0 = cy - 1 if xm else cy + sgn
+    dxk = 0 if xm else 1
+    dyk = 1 if xm else 0
+    for k in range(3):
+        ix = ix0 + k * dxk
+        iy = iy0 + k * dyk
+        if ix >= 0 and ix < nx and iy >= 0 and iy < ny:
             b2, j2 = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
                                 best, -1, D, DI)
             if j2 >= 0:
@@ -810,14 +810,7 @@ def _move_cell(i, dirn, DI, G, head, Q, I):
     I[I_NCROSS] += 1
     c = G[i * NG + CELL]
     ny = Q[Q_NY + G[i * NG + SIDE]]
-    if dirn == 0:
-        c2 = c + ny
-    elif dirn == 1:
-        c2 = c - ny
-    elif dirn == 2:
-        c2 = c + 1
-    else:
-        c2 = c - 1
+    c2 = c + (1 - 2 * (dirn & 1)) * (ny if dirn < 2 else 1)  # no branch on the direction
     _cell_remove(i, DI, G, head)
     _cell_insert(i, c2, DI, G, head)
 

@@ -104,7 +104,6 @@ EV_CELL = 5  # cell crossing, EPART = direction 0:+x 1:-x 2:+y 3:-y
 EV_PDISK = 6  # (piston event) moving piston hits disk EPART
 EV_PWALL = 7  # (piston event) piston hits a box wall
 EV_ZONE = 8  # (piston event) piston leaves its zone
-EV_REPREDICT = 9  # re-predict the disk from scratch (a deferred crossing met a stale candidate)
 
 # ---- float parameters P (cell sizes per side s: P[P_WX + s], P[P_WY + s])
 P_SIGMA, P_M, P_MP, P_ALPHA, P_TC, P_LX, P_LY, P_ACC = 0, 1, 2, 3, 4, 5, 6, 7
@@ -831,14 +830,13 @@ def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S,
     bl[i * NB + BK] = -1
     _move_cell(i, dirn, DI, G, head, Q, I)
     I[I_NDEFER] += 1
+    # The cached candidate is not checked for staleness (unlike predict's partial scan): if its
+    # partner changed, the disk's event (no later than the cached time: a crossing is never the
+    # event of a disk in a bucket) turns out stale when it comes and re-predicts it from
+    # scratch; every other pair of its old neighbourhood collides no earlier than the cached
+    # time, or is in the event of the other disk, which re-predicted since. So the strip is
+    # scanned against the cached time either way, and the partner's row is not read here.
     bj = G[i * NG + CP]
-    if bj >= 0 and D[bj * ND + CNT] != G[i * NG + CC]:
-        # the cached candidate went stale: the old neighbourhood must be scanned again, which
-        # the event loop does (one call site of the full prediction)
-        et[i] = tp
-        EI[i * NG + ETYPE] = EV_REPREDICT
-        _queue_update_call(i, et, hh, hb, bt)
-        return
     side = G[i * NG + SIDE]
     nx = Q[Q_NX + side]
     ny = Q[Q_NY + side]
@@ -1070,8 +1068,6 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                     p2 = j
             elif typ == EV_CELL:
                 scan1 = _cross_cell(i, DI, G, EI, head, Q, I)
-            elif typ == EV_REPREDICT:
-                pass
             elif typ == EV_FPISTON:
                 u = D[i * ND + VX]
                 D[i * ND + VX] = -u

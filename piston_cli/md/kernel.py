@@ -225,8 +225,36 @@ def _scan_strip(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, bj, 
     """Scan the strip of cells newly adjacent to disk i's cell (cx, cy) after it crossed into it
     in direction scan (one column for a crossing along x, one row along y) against the best
     candidate so far (best, from t; partner bj with counter bc)."""
-    # the three cells from arithmetic and selects, not branches on the direction (a coin flip
-    # for the branch predictor); the same cells in the same order as two nested loops
+    if scan < 2:
+        ix0 = cx + 1 if scan == 0 else cx - 1
+        ix1 = ix0 + 1
+        iy0 = cy - 1
+        iy1 = cy + 2
+    else:
+        ix0 = cx - 1
+        ix1 = cx + 2
+        iy0 = cy + 1 if scan == 2 else cy - 1
+        iy1 = iy0 + 1
+    for ix in range(max(ix0, 0), min(ix1, nx)):
+        for iy in range(max(iy0, 0), min(iy1, ny)):
+            b2, j2 = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
+                                best, -1, D, DI)
+            if j2 >= 0:
+                best = b2
+                bj = j2
+                bc = int(D[j2 * ND + CNT])
+    return best, bj, bc
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _scan_strip_sel(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, bj, bc, D, DI, head):
+    """Scan the strip of cells newly adjacent to disk i's cell (cx, cy) after it crossed into it
+    in direction scan (one column for a crossing along x, one row along y) against the best
+    candidate so far (best, from t; partner bj with counter bc)."""
+    # _scan_strip with the three cells from arithmetic and selects, not branches on the
+    # direction (a coin flip for the branch predictor); the same cells in the same order. For
+    # the deferred crossings only (dilute: paired +4.8 % / +2.7 %): in the event loop's partial
+    # prediction it cost 8 % at N = 1e6 (paired)
     xm = scan < 2
     sgn = 1 - 2 * (scan & 1)
     ix0 = cx + sgn if xm else cx - 1
@@ -809,7 +837,26 @@ def _move_cell(i, dirn, DI, G, head, Q, I):
     I[I_NCROSS] += 1
     c = G[i * NG + CELL]
     ny = Q[Q_NY + G[i * NG + SIDE]]
-    c2 = c + (1 - 2 * (dirn & 1)) * (ny if dirn < 2 else 1)  # no branch on the direction
+    if dirn == 0:
+        c2 = c + ny
+    elif dirn == 1:
+        c2 = c - ny
+    elif dirn == 2:
+        c2 = c + 1
+    else:
+        c2 = c - 1
+    _cell_remove(i, DI, G, head)
+    _cell_insert(i, c2, DI, G, head)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _move_cell_sel(i, dirn, DI, G, head, Q, I):
+    """_move_cell without a branch on the direction (the deferred crossings' version, see
+    _scan_strip_sel)."""
+    I[I_NCROSS] += 1
+    c = G[i * NG + CELL]
+    ny = Q[Q_NY + G[i * NG + SIDE]]
+    c2 = c + (1 - 2 * (dirn & 1)) * (ny if dirn < 2 else 1)
     _cell_remove(i, DI, G, head)
     _cell_insert(i, c2, DI, G, head)
 
@@ -828,7 +875,7 @@ def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S,
     _advance(i, tp, D)
     dirn = bl[i * NB + BD]
     bl[i * NB + BK] = -1
-    _move_cell(i, dirn, DI, G, head, Q, I)
+    _move_cell_sel(i, dirn, DI, G, head, Q, I)
     I[I_NDEFER] += 1
     # The cached candidate is not checked for staleness (unlike predict's partial scan): if its
     # partner changed, the disk's event (no later than the cached time: a crossing is never the
@@ -852,7 +899,7 @@ def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S,
     sigma = P[P_SIGMA]
     bc = G[i * NG + CC]
     best0 = GF[i * NG + CT] - tp if bj >= 0 else INF
-    best, bj2, bc = _scan_strip(i, dirn, cx, cy, nx, ny, side, tp, x, y, u, w, sigma * sigma,
+    best, bj2, bc = _scan_strip_sel(i, dirn, cx, cy, nx, ny, side, tp, x, y, u, w, sigma * sigma,
                                 best0, bj, bc, D, DI, head)
     changed = False
     if bj2 != bj or best != best0:

@@ -1,8 +1,8 @@
 """Fig. 1: the fig. 1 scene (N1 = N2 = 100, alpha = 0.99, M = 2000, Lx x Ly = 100 x 50) at
 t = 0, 1e6 and 1e7: disks to scale, left disks blue, right disks red, the piston as a thick line.
 
-The paper's realization collapses to the left by t = 1e7; the scene uses seed 8, the first of
-seeds 1-12 that has (x(1e7) = 3.8 sigma). The same run gives fig. 2 (left column).
+The paper's realization collapses to the left by t = 1e7; the scene uses seed 67, the first of
+seeds 1-100 that has (x(1e7) = 2.65 sigma). The same run gives fig. 2 (left column).
 """
 
 from __future__ import annotations

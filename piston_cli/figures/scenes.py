@@ -27,9 +27,9 @@ CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
 
 # name -> (config file, scene overrides). Seeds of MD scenes are set by the figure modules.
 SCENES: dict[str, tuple[str, tuple[str, ...]]] = {
-    # fig. 1 / fig. 2 (left): seed 8 is the first of seeds 1-12 whose piston has collapsed by
-    # t = 1e7 (x(1e7) = 3.8, to the left), as the realization shown in the paper.
-    "fig1": ("fig1.toml", ("seed=8",)),
+    # fig. 1 / fig. 2 (left): seed 67 is the first of seeds 1-100 whose piston has collapsed to
+    # the left by t = 1e7 (x(1e7) = 2.65 sigma), as in the realization shown in the paper.
+    "fig1": ("fig1.toml", ("seed=67",)),
     "fig2b": ("fig2b.toml", ()),
     # fig. 3: the fig. 1 parameters without snapshots (the fit needs only the trajectory)
     "fig3": ("fig1.toml", ("record.snapshots=[]",)),

@@ -221,6 +221,16 @@ def _scan_cell(i, j, t, x, y, u, w, sigma2, best, bj, D, DI):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _scan_cell_counted(i, j, t, x, y, u, w, sigma2, best, bj, bc, D, DI):
+    """_scan_cell that also returns the counter bc of the best candidate (kept if none of the
+    list beats best)."""
+    b2, j2 = _scan_cell(i, j, t, x, y, u, w, sigma2, best, -1, D, DI)
+    if j2 >= 0:
+        return b2, j2, int(D[j2 * ND + CNT])
+    return best, bj, bc
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _scan_strip(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, bj, bc, D, DI, head):
     """Scan the strip of cells newly adjacent to disk i's cell (cx, cy) after it crossed into it
     in direction scan (one column for a crossing along x, one row along y) against the best
@@ -237,24 +247,17 @@ def _scan_strip(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, bj, 
         iy1 = iy0 + 1
     for ix in range(max(ix0, 0), min(ix1, nx)):
         for iy in range(max(iy0, 0), min(iy1, ny)):
-            b2, j2 = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
-                                best, -1, D, DI)
-            if j2 >= 0:
-                best = b2
-                bj = j2
-                bc = int(D[j2 * ND + CNT])
+            best, bj, bc = _scan_cell_counted(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
+                                              best, bj, bc, D, DI)
     return best, bj, bc
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _scan_strip_sel(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, bj, bc, D, DI, head):
-    """Scan the strip of cells newly adjacent to disk i's cell (cx, cy) after it crossed into it
-    in direction scan (one column for a crossing along x, one row along y) against the best
-    candidate so far (best, from t; partner bj with counter bc)."""
-    # _scan_strip with the three cells from arithmetic and selects, not branches on the
-    # direction (a coin flip for the branch predictor); the same cells in the same order. For
-    # the deferred crossings only (dilute: paired +4.8 % / +2.7 %): in the event loop's partial
-    # prediction it cost 8 % at N = 1e6 (paired)
+    """_scan_strip with the three cells from arithmetic and selects, not branches on the
+    direction (a coin flip for the branch predictor); the same cells in the same order. For the
+    deferred crossings only (dilute: paired +4.8 % / +2.7 %): in the event loop's partial
+    prediction it cost 8 % at N = 1e6 (paired)."""
     xm = scan < 2
     sgn = 1 - 2 * (scan & 1)
     ix0 = cx + sgn if xm else cx - 1
@@ -265,13 +268,38 @@ def _scan_strip_sel(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, 
         ix = ix0 + k * dxk
         iy = iy0 + k * dyk
         if ix >= 0 and ix < nx and iy >= 0 and iy < ny:
-            b2, j2 = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
-                                best, -1, D, DI)
-            if j2 >= 0:
-                best = b2
-                bj = j2
-                bc = int(D[j2 * ND + CNT])
+            best, bj, bc = _scan_cell_counted(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
+                                              best, bj, bc, D, DI)
     return best, bj, bc
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _disk_state(i, D, G, P, Q):
+    """Disk i's side, its grid (nx, ny cells of wx x wy), position, velocity and cell (column,
+    row): what a prediction starts from."""
+    side = G[i * NG + SIDE]
+    ny = Q[Q_NY + side]
+    c = G[i * NG + CELL]
+    cx = c // ny
+    return (side, Q[Q_NX + side], ny, P[P_WX + side], P[P_WY + side], D[i * ND + RX],
+            D[i * ND + RY], D[i * ND + VX], D[i * ND + VY], cx, c - cx * ny)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _first_crossing(tcx, tcy, tb, up, vp):
+    """The disk's first cell crossing if it comes before tb, given the crossing times along x and
+    y and the signs of the velocity: (time, clamped to >= 0, direction 0..3), else (inf, 0).
+    The same comparisons as two events in a row would make (x first on a tie)."""
+    tc = INF
+    dirc = 0
+    if tcx < tb:
+        tc = max(tcx, 0.0)
+        tb = tc
+        dirc = 0 if up else 1
+    if tcy < tb:
+        tc = max(tcy, 0.0)
+        dirc = 2 if vp else 3
+    return tc, dirc
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -389,18 +417,7 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetch
     sigma = P[P_SIGMA]
     h = 0.5 * sigma
     sigma2 = sigma * sigma
-    side = G[i * NG + SIDE]
-    nx = Q[Q_NX + side]
-    ny = Q[Q_NY + side]
-    wx = P[P_WX + side]
-    wy = P[P_WY + side]
-    x = D[i * ND + RX]
-    y = D[i * ND + RY]
-    u = D[i * ND + VX]
-    w = D[i * ND + VY]
-    c = G[i * NG + CELL]
-    cx = c // ny
-    cy = c - cx * ny
+    side, nx, ny, wx, wy, x, y, u, w, cx, cy = _disk_state(i, D, G, P, Q)
 
     # ---- disk-disk candidates
     if scan >= 0:
@@ -466,19 +483,10 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetch
     if tt < tbest:
         tbest = max(tt, 0.0)
         typ = EV_WALLY
-    # ---- cell crossings (the same comparisons as two events in a row would make)
-    tc = INF
-    dirc = 0
-    tb2 = tbest
+    # ---- cell crossings
     tcx = _crossing_time(cx, nx, wx, x, u)
-    if tcx < tb2:
-        tc = max(tcx, 0.0)
-        tb2 = tc
-        dirc = 0 if up else 1
     tcy = _crossing_time(cy, ny, wy, y, w)
-    if tcy < tb2:
-        tc = max(tcy, 0.0)
-        dirc = 2 if vp else 3
+    tc, dirc = _first_crossing(tcx, tcy, tbest, up, vp)
     if P[P_DX + side] > 0.0:
         # deferred crossings on this side: the old one is void, the new one may go to a tick
         # before the disk is more than the tolerance outside its cell on either axis
@@ -884,18 +892,7 @@ def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S,
     # time, or is in the event of the other disk, which re-predicted since. So the strip is
     # scanned against the cached time either way, and the partner's row is not read here.
     bj = G[i * NG + CP]
-    side = G[i * NG + SIDE]
-    nx = Q[Q_NX + side]
-    ny = Q[Q_NY + side]
-    wx = P[P_WX + side]
-    wy = P[P_WY + side]
-    x = D[i * ND + RX]
-    y = D[i * ND + RY]
-    u = D[i * ND + VX]
-    w = D[i * ND + VY]
-    c = G[i * NG + CELL]
-    cx = c // ny
-    cy = c - cx * ny
+    side, nx, ny, wx, wy, x, y, u, w, cx, cy = _disk_state(i, D, G, P, Q)
     sigma = P[P_SIGMA]
     bc = G[i * NG + CC]
     best0 = GF[i * NG + CT] - tp if bj >= 0 else INF
@@ -916,18 +913,9 @@ def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S,
     # (times by reciprocals: a crossing time off by a rounding error changes nothing here)
     iu = 1.0 / u
     iw = 1.0 / w
-    tc = INF
-    dirc = 0
-    tb2 = et[i] - tp
     tcx = _crossing_time_inv(cx, nx, wx, x, u, iu)
-    if tcx < tb2:
-        tc = max(tcx, 0.0)
-        tb2 = tc
-        dirc = 0 if u > 0.0 else 1
     tcy = _crossing_time_inv(cy, ny, wy, y, w, iw)
-    if tcy < tb2:
-        tc = max(tcy, 0.0)
-        dirc = 2 if w > 0.0 else 3
+    tc, dirc = _first_crossing(tcx, tcy, et[i] - tp, u > 0.0, w > 0.0)
     tl = min(tcx + P[P_DX + side] * abs(iu), tcy + P[P_DY + side] * abs(iw))
     if tc < INF and not _bucket_try(i, tp, tc, dirc, tl, bl, bh, P, S, I):
         et[i] = tp + tc

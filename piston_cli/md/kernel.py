@@ -363,15 +363,17 @@ def _bucket_try(i, t, tc, dirc, tl, bl, bh, P, S, I):
     tick a rounding error before the crossing is as good, the tolerance holds on both sides.)"""
     # the ring starts at the first tick not yet run; ticks before now that hold no disk are
     # past too (without this, a ring that ran empty would stay behind and refuse every disk)
-    kc = max(I[I_KCUR], int(min(float(I[I_KNEXT]), math.floor(t * P[P_TAUINV]))))
+    # (every float is bounded before it becomes an integer: a disk almost at rest has a crossing
+    # time far beyond any int64 tick, and the ring's end is checked on the float)
+    kc = max(I[I_KCUR], int(math.floor(min(t * P[P_TAUINV], float(I[I_KNEXT])))))
     I[I_KCUR] = kc
-    kf = max(math.ceil((t + tc) * P[P_TAUINV]), float(kc))
-    if kf - kc >= bh.shape[0]:
+    xk = (t + tc) * P[P_TAUINV]
+    if not xk < kc + bh.shape[0] - 1:
         return False
-    tk = kf * P[P_TAU]
+    k = max(int(math.ceil(xk)), kc)
+    tk = k * P[P_TAU]
     if not tk <= t + tl:
         return False
-    k = int(kf)
     slot = k & (bh.shape[0] - 1)
     f = bh[slot]
     bl[i * NB + BN] = f

@@ -176,9 +176,10 @@ def _grid(cfg: RunConfig, side: int, X: float, cap: int) -> tuple[int, int, floa
         return 1, 1, cfg.Lx, cfg.Ly
     n = N / (length * cfg.Ly)
     w = max(sigma * (1.0 + 1e-9), math.sqrt(CELL_OCCUPANCY / n))
-    if math.sqrt(DEFER_OCCUPANCY / n) >= DEFER_MIN_WIDTH * sigma:
+    w_defer = math.sqrt(DEFER_OCCUPANCY / n)
+    if w_defer >= DEFER_MIN_WIDTH * sigma:
         # deferred crossings (set_deferral) make a crossing cheap: smaller cells pay
-        w = math.sqrt(DEFER_OCCUPANCY / n)
+        w = w_defer
     while True:
         nx = max(1, int(cfg.Lx / w))
         ny = max(1, int(cfg.Ly / w))

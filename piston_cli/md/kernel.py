@@ -926,7 +926,9 @@ def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S,
         changed = True
     if changed:
         _queue_update_call(i, et, hh, hb, bt)
-    if Q[Q_FIXED] == 0:
+    # the moving piston learns of a disk that entered its zone; the zone test is done here, so
+    # that the call is made only for the few disks in the zone's columns
+    if Q[Q_FIXED] == 0 and cx >= I[I_ZC0 + side] and cx <= I[I_ZC1 + side]:
         if _piston_check_call(i, tp, D, G, et, EI, P, Q, S, I):
             _queue_update_call(Q[Q_N], et, hh, hb, bt)
 

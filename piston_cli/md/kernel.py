@@ -966,13 +966,25 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
 
 # ============================================================================ look-ahead
 @njit(cache=True, inline="always", error_model="numpy")
-def _prefetch_heads(i, G, head, Q):
-    """Request the cell-head lines of disk i's three cell columns: both ends of each column's
-    three heads (24 bytes, on two lines in 2 of 8 alignments; requesting both ends measured
-    +2-7 % at N = 1e6, three paired runs of three)."""
+def _event_cell(i, G, EI, Q):
+    """The cell whose 3 x 3 neighbourhood disk i's next event will scan: its own cell, or for a
+    cell crossing the cell it crosses into (whose strip of new cells the partial scan reads; the
+    old cell, whose list the move walks, is in that neighbourhood too)."""
+    c = G[i * NG + CELL]
+    if EI[i * NG + ETYPE] == EV_CELL:
+        d = EI[i * NG + EPART]
+        ny = Q[Q_NY + G[i * NG + SIDE]]
+        c += (ny if d == 0 else -ny) if d < 2 else (1 if d == 2 else -1)
+    return c
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _prefetch_heads(i, c, G, head, Q):
+    """Request the cell-head lines of the three cell columns around cell c of disk i's side: both
+    ends of each column's three heads (24 bytes, on two lines in 2 of 8 alignments; requesting
+    both ends measured +2-7 % at N = 1e6, three paired runs of three)."""
     s = G[i * NG + SIDE]
     ny = Q[Q_NY + s]
-    c = G[i * NG + CELL]
     last = head.shape[1] - 1
     for dc in range(-1, 2):
         prefetch(head[s], min(max(c + dc * ny - 1, 0), last))
@@ -980,11 +992,11 @@ def _prefetch_heads(i, G, head, Q):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _prefetch_first_disks(i, D, G, head, Q):
-    """Request the row of the first disk of each of disk i's 9 cells (reads their heads)."""
+def _prefetch_first_disks(i, c, D, G, head, Q):
+    """Request the row of the first disk of each of the 9 cells around cell c of disk i's side
+    (reads their heads)."""
     s = G[i * NG + SIDE]
     ny = Q[Q_NY + s]
-    c = G[i * NG + CELL]
     last = head.shape[1] - 1
     for dc in range(-1, 2):
         for dy in range(-1, 2):
@@ -1124,7 +1136,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         #      partner's cell heads were requested one event ago; its 9 first disks now arrive
         #      while the first disk's prediction runs)
         if lookahead and p2 >= 0:
-            _prefetch_first_disks(p2, D, G, head, Q)
+            _prefetch_first_disks(p2, G[p2 * NG + CELL], D, G, head, Q)
         for k in range(2):
             idx = p1 if k == 0 else p2
             if idx < 0:
@@ -1148,7 +1160,9 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         # the heads of its partner's cells and its queue block. The next three events are the
         # queue's three earliest blocks (queue_next_two), and the queue changes little at the
         # top from one event to the next, so the guesses are mostly right; a wrong one costs a
-        # wasted request, never a different result.
+        # wasted request, never a different result. The cells are those the event will read
+        # (_event_cell: for a crossing, around the cell it crosses into, which its strip scan and
+        # cell move read; around its old cell the new strip was missed: +1-6 % at N = 1e6).
         if lookahead:
             nt = queue_top(hh, hb)[0]
             r1, r2 = queue_next_two(hh, hb)
@@ -1159,11 +1173,12 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                     pj = EI[r1 * NG + EPART]
                     prefetch(D, pj * ND)
                     prefetch(G, pj * NG)
-                _prefetch_heads(r1, G, head, Q)
+                _prefetch_heads(r1, _event_cell(r1, G, EI, Q), G, head, Q)
             if nt < N:
-                _prefetch_first_disks(nt, D, G, head, Q)
+                _prefetch_first_disks(nt, _event_cell(nt, G, EI, Q), D, G, head, Q)
                 if EI[nt * NG + ETYPE] == EV_DISK:
-                    _prefetch_heads(EI[nt * NG + EPART], G, head, Q)
+                    pj = EI[nt * NG + EPART]
+                    _prefetch_heads(pj, G[pj * NG + CELL], G, head, Q)
                 queue_prefetch_block(nt, et, hh)
         I[I_EVENTS] += 1
         n_done += 1

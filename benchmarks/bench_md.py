@@ -182,8 +182,10 @@ def steady_rate(cfg, repeat=1):
 def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0):
     """N = 1e6: memory and cost per collision against N = 1e4 at the same density, both as a
     whole run (bench_rate: setup and first rebuild included) and as the event loop's steady
-    state (steady_rate). With the default md.sync_events a sync comes every 8 N events (see
-    engine.sync_interval), so this run of ~1.1e7 events has the initial rebuild and one sync."""
+    state (steady_rate). With the default md.sync_events a sync comes every 16 N events (see
+    engine.sync_interval): the whole run (t_end = 2, ~1e7 events) has only the initial rebuild,
+    so the steady state runs to t_end = 7 (~3.4e7 events), which includes two syncs at their
+    share of a long run."""
     cfg = scene(N, eta, 1.0, t_end)
     # the N = 1e4 reference, best of 7 (0.5 s each): the machine has slow phases of a few
     # seconds, and a reference caught in one (1.49 instead of 2.04 M coll/s, seen twice with
@@ -193,7 +195,7 @@ def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0):
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"large    peak RSS {rss:.0f} MB")
     # best of 3 (10 s each): a single run caught a slow phase of the machine too often
-    big = steady_rate(cfg, max(repeat, 3))
+    big = steady_rate(cfg.replace(t_end=7.0), max(repeat, 3))
     print(f"large    steady state (event loop incl. syncs, setup excluded): N=1e4 {small[0] / 1e6:.3f} M coll/s, "
           f"N=1e6 {big[0] / 1e6:.3f} M coll/s (setup {big[2]:.1f} s CPU): cost per collision "
           f"{small[0] / big[0]:.2f}x that at N=1e4")

@@ -58,7 +58,7 @@ class MdConfig:
 
     tc: float = 1e-4  # TC model time (Luding & McNamara 1998); 0 disables it
     sync_events: int | None = None  # events between deterministic sync points; None: auto
-    # (max(2**20, 8 N), see piston_cli.md.engine.sync_interval)
+    # (max(2**20, 16 N), see piston_cli.md.engine.sync_interval)
     stall_events: int = 2_000_000  # window of the stall test (time not advancing, or rate explosion)
 
 

@@ -160,7 +160,7 @@ def test_sync_interval_auto_grows_with_N_and_explicit_values_are_kept():
     assert make().md.sync_events is None and "sync_events" not in C.to_toml(make())
     assert sync_interval(make()) == 1 << 20
     big = make(N1=300_000, N2=300_000, Lx=2000.0, Ly=1000.0)
-    assert sync_interval(big) == 8 * 600_000
+    assert sync_interval(big) == 16 * 600_000
     assert sync_interval(make(md={"sync_events": 1 << 20})) == 1 << 20
     assert sync_interval(big.replace(md=C.MdConfig(sync_events=1 << 20))) == 1 << 20
     with pytest.raises(ConfigError, match="md.sync_events = 10"):

@@ -6,8 +6,8 @@ buffer full, snapshot due, sync point, event budget of ~0.15 s of wall time, sto
 the engine hands the samples to the writer, polls ``control.stop_requested`` and reports
 progress.
 
-Determinism: every :func:`sync_interval` events (``cfg.md.sync_events``, or when unset max(2**20, 8 N): growing
-with N) the engine synchronises (all disks and the piston advanced to the current time, the time
+Determinism: every :func:`sync_interval` events (``cfg.md.sync_events``, or when unset max(2**20, 16 N):
+growing with N) the engine synchronises (all disks and the piston advanced to the current time, the time
 base moved there, cells and events rebuilt from scratch). The trajectory depends only on the
 configuration, never on wall-clock time or on where blocks end. Checkpoints are written only at
 sync points (at least every ``control.checkpoint_every`` wall seconds, when a sync point comes by)
@@ -95,9 +95,14 @@ def stall_window(cfg: RunConfig) -> float:
 
 
 #: with the default md.sync_events the sync interval is at least this many events per disk: a
-#: sync (advance, renumber, rebuild) costs O(N), ~0.3-0.8 s at N = 1e6, so a fixed 2**20 events
-#: between syncs would spend 15-25 % of a large run in rebuilds
-SYNC_EVENTS_PER_DISK = 8
+#: sync (advance, renumber, rebuild) costs O(N), ~0.3 s at N = 1e6, so a fixed 2**20 events
+#: between syncs would spend 15-25 % of a large run in rebuilds. 16 (was 8; measured at N = 1e6,
+#: area fraction 0.5, over 24 M collisions: 0.854 -> 0.876 M coll/s including the syncs) puts a
+#: sync every ~11 s of a dense N = 1e6 run and every ~50 s of a dilute one (area fraction 0.03:
+#: its events, with the crossings run at ticks, cost ~3.2 us), so checkpoints (written at sync
+#: points) still come about every minute. The loop does not slow down between syncs (the
+#: renumbering's locality lasts: 50 events per disk without a sync ran at an unchanged rate)
+SYNC_EVENTS_PER_DISK = 16
 
 
 #: sync interval for small systems when md.sync_events is not set
@@ -106,7 +111,7 @@ SYNC_EVENTS_MIN = 1 << 20
 
 def sync_interval(cfg: RunConfig) -> int:
     """Events between sync points: md.sync_events when set, else max(2**20, SYNC_EVENTS_PER_DISK
-    * N) (the rebuild costs O(N), so large systems sync less often: above N = 131072 disks).
+    * N) (the rebuild costs O(N), so large systems sync less often: above N = 65536 disks).
     A function of the configuration only, so runs stay reproducible and a resumed run syncs
     where the uninterrupted one does."""
     if cfg.md.sync_events is not None:
@@ -213,6 +218,7 @@ class _Engine:
         # are the same array (kernel.py), so an event touches one int cache line per disk
         self.G = _aligned_zeros(N + 1, K.NG, np.int64)
         self.perm = np.arange(N, dtype=np.int64)  # engine index -> writer's disk index
+        self._sync_buf: dict[str, np.ndarray] | None = None  # sync_arrays' copies
         # event times, cache-line aligned: a queue block (16 or 32 of them) is then exactly 2 or
         # 4 lines, the ones the look-ahead requests (queue.queue_prefetch_block)
         self.et = _aligned_zeros(N + 1)
@@ -281,9 +287,19 @@ class _Engine:
         S[K.S_STALL_T0] = st.t
 
     def sync_arrays(self) -> dict[str, np.ndarray]:
-        """The state right after a sync (all at the time base): what a checkpoint holds."""
-        return {"D": self.D.copy(), "side": self.G[:self.N, K.SIDE].copy(), "perm": self.perm.copy(),
-                "S": self.S.copy(), "I": self.I.copy()}
+        """The state right after a sync (all at the time base): what a checkpoint holds.
+
+        The arrays are the engine's own copies, overwritten by the next call (the run keeps only
+        the latest sync's state): fresh copies at every sync cost N = 1e6 runs 0.12-0.17 s of page
+        faults per sync, against 0.03 s for a copy into memory already mapped."""
+        src = {"D": self.D, "side": self.G[:self.N, K.SIDE], "perm": self.perm, "S": self.S,
+               "I": self.I}
+        buf = self._sync_buf
+        if buf is None:
+            buf = self._sync_buf = {k: np.empty_like(v, order="C") for k, v in src.items()}
+        for k, v in src.items():
+            np.copyto(buf[k], v)
+        return buf
 
     def restore(self, arrays: dict[str, np.ndarray]) -> None:
         self.D[:] = arrays["D"]

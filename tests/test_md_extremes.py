@@ -152,3 +152,17 @@ def test_packing_jammed_against_a_reservoir_is_a_clean_stall():
     assert ev[np.searchsorted(t, 0.5 * res.t_final)] < 0.25 * res.events
     assert engine.stall_window(cfg) == pytest.approx(
         200_000 / (100 * engine.STALL_RATE_FACTOR * 2 * 0.04 * (1 - 7 * 0.04 * math.pi / 64) / (1 - 0.04 * math.pi / 4) ** 2 * math.sqrt(math.pi)))
+
+
+def test_more_disks_than_the_engine_indexes_is_a_clear_error_before_any_placement():
+    """The cell lists hold int32 disk indices: a larger N is refused with the keys named, before
+    the placement (which would otherwise try to allocate and place 2**31 disks)."""
+    from piston_cli.errors import ConfigError
+    from piston_cli.md import engine
+
+    cfg = from_dict(dict(N1=2**31 - 10, N2=10, Lx=1e6, Ly=1e5, alpha=1.0, M="inf", t_end=10.0,
+                         T1=1.0, T2=1.0))
+    with pytest.raises(ConfigError, match=r"N1 \+ N2 = 2147483648: .* at most 2147483646 disks"):
+        engine.prepare(cfg)
+    with pytest.raises(ConfigError, match=r"N1 \+ N2 = 2147483648"):
+        engine._Engine(cfg)

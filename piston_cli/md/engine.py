@@ -119,6 +119,9 @@ def sync_interval(cfg: RunConfig) -> int:
     return int(max(SYNC_EVENTS_MIN, SYNC_EVENTS_PER_DISK * (cfg.N1 + cfg.N2)))
 
 
+#: the cell lists' heads are int32 (see _Engine.__init__)
+MAX_DISKS = 2**31 - 2
+
 #: mean number of disks per cell aimed at (cells are never smaller than sigma)
 CELL_OCCUPANCY = 0.7
 #: deferred crossings (kernel.py) on a side whose cells are at least this many sigma wide
@@ -210,6 +213,7 @@ class _Engine:
 
     def __init__(self, cfg: RunConfig):
         self.cfg = cfg
+        _check_size(cfg)
         N = cfg.N1 + cfg.N2
         self.N = N
         self.cell_cap = max(4 * N + 64, CELL_CAP_MIN)
@@ -231,7 +235,11 @@ class _Engine:
         self.DI = self.Df.view(np.int64)
         self.Gf = self.G.reshape(-1)
         self.GF = self.Gf.view(np.float64)
-        self.head = np.full((2, self.cell_cap), -1, np.int64)
+        # int32 heads (disk indices; MAX_DISKS): at N = 1e6 the heads a run touches are 5.7 MB
+        # instead of 11.4 MB of random accesses, a cell column's three heads straddle a cache
+        # line in 2 of 16 alignments instead of 2 of 8, and the array is 32 MB smaller (N = 1e6
+        # +1.6 % in four runs of each, N = 1e4 unchanged)
+        self.head = np.full((2, self.cell_cap), -1, np.int32)
         self.hh, self.hb, self.bt = event_queue.allocate(N + 1, _aligned_zeros)
         # deferred cell crossings (kernel.py): per-disk bucket links, and the ring of buckets
         self.bl = np.full(N * K.NB, -1, np.int64)
@@ -415,7 +423,14 @@ def _header(cfg: RunConfig, finished: bool, stop_reason: str = "") -> dict:
 def prepare(cfg: RunConfig) -> MdState:
     """The initial state (raises ConfigError if the disks cannot be placed): call it before any
     output file is touched and pass the result to :func:`run_md` as ``prepared``."""
+    _check_size(cfg)
     return initial_state(cfg)
+
+
+def _check_size(cfg: RunConfig) -> None:
+    N = cfg.N1 + cfg.N2
+    if N > MAX_DISKS:
+        raise ConfigError(f"N1 + N2 = {N}: the MD engine holds at most {MAX_DISKS} disks")
 
 
 def species_of(cfg: RunConfig) -> np.ndarray:

@@ -1178,7 +1178,10 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                 _prefetch_first_disks(nt, _event_cell(nt, G, EI, Q), D, G, head, Q)
                 if EI[nt * NG + ETYPE] == EV_DISK:
                     pj = EI[nt * NG + EPART]
-                    _prefetch_heads(pj, G[pj * NG + CELL], G, head, Q)
+                    # not for a stale event (the partner collided since: it is not re-predicted;
+                    # its row was requested one event ago)
+                    if D[pj * ND + CNT] == EI[nt * NG + ECNT]:
+                        _prefetch_heads(pj, G[pj * NG + CELL], G, head, Q)
                 queue_prefetch_block(nt, et, hh)
         I[I_EVENTS] += 1
         n_done += 1

@@ -108,8 +108,11 @@ def test_pair_time_below_is_the_contact_time_when_earlier_than_best(dx, dy, dvx,
     # the neighbour scan's pruned solver (one branch per candidate): it must return the contact
     # time whenever that is earlier than best, and never a time earlier than best otherwise.
     # Relative speeds whose squares underflow (below ~1e-150, rules.pair_time) are outside the
-    # solver's stated range.
+    # solver's stated range, and so are products dr * dv that underflow to 0 (hypothesis found
+    # dx = 4e-262 with dvx = -3e-91: two coincident disks, b = 0 in floats, whereas the exact b
+    # is negative; disks in the MD are never more than round-off inside each other).
     assume(all(v == 0.0 or abs(v) > 1e-100 for v in (dvx, dvy)))
+    assume(all(a == 0.0 or v == 0.0 or abs(a * v) > 1e-300 for a, v in ((dx, dvx), (dy, dvy))))
     ref = _contact_reference(dx, dy, dvx, dvy, 1.0)
     got = rules.pair_time_below(dx, dy, dvx, dvy, 1.0, best)
     assert not math.isnan(got)

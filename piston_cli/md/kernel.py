@@ -1132,9 +1132,12 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
             else:
                 _hit_wall(i, typ, te, D, G, P, I)
 
-        # ---- common tail: re-predict the disks named above, then the piston (look-ahead: the
-        #      partner's cell heads were requested one event ago; its 9 first disks now arrive
-        #      while the first disk's prediction runs)
+        # ---- common tail: re-predict the disks named above, then restore the queue for them,
+        #      then the piston (look-ahead: the partner's cell heads were requested one event ago;
+        #      its 9 first disks now arrive while the first disk's prediction runs). Both
+        #      predictions come before both queue updates: the same results (a prediction reads
+        #      no queue), and the second scan's loads no longer wait behind the first update's
+        #      heap walk (N = 1e6 +3.2 %, N = 1e4 +3 % within the noise, four and five runs each).
         if lookahead and p2 >= 0:
             _prefetch_first_disks(p2, G[p2 * NG + CELL], D, G, head, Q)
         for k in range(2):
@@ -1143,6 +1146,10 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                 continue
             predict(idx, te, scan1 if k == 0 else -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S,
                     I, lookahead)
+        for k in range(2):
+            idx = p1 if k == 0 else p2
+            if idx < 0:
+                continue
             queue_update(idx, et, hh, hb, bt)
             if not fixed and not rescan_piston:
                 if _piston_check(idx, te, D, G, et, EI, P, Q, S, I):

@@ -1004,6 +1004,20 @@ def _prefetch_first_disks(i, c, D, G, head, Q):
             prefetch(D, max(head[s, k], 0) * ND)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _prefetch_next_event(nt, N, D, G, EI, et, hh, head, Q):
+    """The look-ahead's last stage for the event of particle nt: the first disks of the cells it
+    will read, its partner's cell heads (not for an event known to be stale) and its queue
+    block."""
+    if nt < N:
+        _prefetch_first_disks(nt, _event_cell(nt, G, EI, Q), D, G, head, Q)
+        if EI[nt * NG + ETYPE] == EV_DISK:
+            pj = EI[nt * NG + EPART]
+            if D[pj * ND + CNT] == EI[nt * NG + ECNT]:
+                _prefetch_heads(pj, G[pj * NG + CELL], G, head, Q)
+        queue_prefetch_block(nt, et, hh)
+
+
 # ============================================================================ the block loop
 #: compile-time constant of run_block (numba freezes module globals): False in run_block, True in
 #: its copy run_block_lookahead (see _specialised)
@@ -1037,6 +1051,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
     fixed = Q[Q_FIXED] != 0
     lookahead = LOOKAHEAD
     n_done = 0
+    guess = -1  # look-ahead: the event after this one, as guessed at the end of the last one
     while True:
         tbase = S[S_TBASE]
         top, te = queue_top(hh, hb)
@@ -1146,6 +1161,13 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                 continue
             predict(idx, te, scan1 if k == 0 else -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S,
                     I, lookahead)
+        # look-ahead: the last stage of the pipeline (below) for the next event as guessed at the
+        # end of the last one, issued before the queue updates, whose heap walks at N = 1e6 miss
+        # the caches: its requests then overlap with them (+3.9 %, four processes each). Not
+        # when the guess is one of this event's disks (the partner's own event, which the
+        # collision voids); the stage runs after the updates if the queue names another event.
+        if lookahead and guess >= 0 and guess != p1 and guess != p2:
+            _prefetch_next_event(guess, N, D, G, EI, et, hh, head, Q)
         for k in range(2):
             idx = p1 if k == 0 else p2
             if idx < 0:
@@ -1164,7 +1186,9 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         # before its data are needed: the rows of the third event's particle; the partner's rows
         # and the cell heads of the second (whose rows were requested one event ago); the first
         # disk of each of the next event's 9 cells (their heads were requested one event ago),
-        # the heads of its partner's cells and its queue block. The next three events are the
+        # the heads of its partner's cells and its queue block (_prefetch_next_event: for the
+        # second event, at the next event's tail before its queue updates, see there; here only
+        # if that guess was not the event that came). The next three events are the
         # queue's three earliest blocks (queue_next_two), and the queue changes little at the
         # top from one event to the next, so the guesses are mostly right; a wrong one costs a
         # wasted request, never a different result. The cells are those the event will read
@@ -1181,15 +1205,9 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                     prefetch(D, pj * ND)
                     prefetch(G, pj * NG)
                 _prefetch_heads(r1, _event_cell(r1, G, EI, Q), G, head, Q)
-            if nt < N:
-                _prefetch_first_disks(nt, _event_cell(nt, G, EI, Q), D, G, head, Q)
-                if EI[nt * NG + ETYPE] == EV_DISK:
-                    pj = EI[nt * NG + EPART]
-                    # not for a stale event (the partner collided since: it is not re-predicted;
-                    # its row was requested one event ago)
-                    if D[pj * ND + CNT] == EI[nt * NG + ECNT]:
-                        _prefetch_heads(pj, G[pj * NG + CELL], G, head, Q)
-                queue_prefetch_block(nt, et, hh)
+            if nt != guess or nt == p1 or nt == p2:
+                _prefetch_next_event(nt, N, D, G, EI, et, hh, head, Q)
+            guess = r1  # the next event's last stage comes before its queue updates
         I[I_EVENTS] += 1
         n_done += 1
 

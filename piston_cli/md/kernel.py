@@ -981,8 +981,9 @@ def _event_cell(i, G, EI, Q):
 @njit(cache=True, inline="always", error_model="numpy")
 def _prefetch_heads(i, c, G, head, Q):
     """Request the cell-head lines of the three cell columns around cell c of disk i's side: both
-    ends of each column's three heads (24 bytes, on two lines in 2 of 8 alignments; requesting
-    both ends measured +2-7 % at N = 1e6, three paired runs of three)."""
+    ends of each column's three heads (12 bytes of int32, on two lines in 2 of 16 alignments;
+    requesting both ends measured +2-7 % at N = 1e6 with int64 heads, three paired runs of
+    three)."""
     s = G[i * NG + SIDE]
     ny = Q[Q_NY + s]
     last = head.shape[1] - 1

@@ -871,11 +871,6 @@ def _move_cell_sel(i, dirn, DI, G, head, Q, I):
     _cell_insert(i, c2, DI, G, head)
 
 
-@njit(**NO_NRT)
-def _piston_check_call(i, t, D, G, et, EI, P, Q, S, I):
-    return _piston_check(i, t, D, G, et, EI, P, Q, S, I)
-
-
 @njit(cache=True, inline="always", error_model="numpy")
 def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     """Run disk i's deferred crossing at the tick time tp (the disk is then past its cell's edge
@@ -940,6 +935,8 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     a function of its own (one call per tick, ~1e3 crossings in the dilute benchmark), so that
     the crossings' loop is compiled and register-allocated apart from the event loop."""
     k = I[I_KNEXT]
+    if k == K_NONE:  # no tick pending (the loop never calls then: S_TBUCKET is inf)
+        return
     tp = S[S_TBUCKET]
     S[S_T] = tp
     mask = bh.shape[0] - 1
@@ -1250,9 +1247,10 @@ def _specialised(pyfunc, name, **constants):
     return njit(**NO_NRT)(f)
 
 
-#: called, not inlined, from the deferred crossings (run_tick): they need a queue update only now
-#: and then, and inlining it there (with the piston check) tripled run_tick's compile time
+#: called, not inlined, from the deferred crossings (run_tick): they need a queue update and a
+#: piston check only now and then, and inlining them there tripled run_tick's compile time
 _queue_update_call = _specialised(queue_update.py_func, "_queue_update_call")
+_piston_check_call = _specialised(_piston_check.py_func, "_piston_check_call")
 #: predict as a function of its own for rebuild (N calls per sync, the call costs nothing
 #: there): inlined, it was a second copy of the whole prediction to compile (-1.1 s). Copies
 #: under names of their own (_specialised) get cache files of their own.

@@ -150,7 +150,8 @@ def _processes(a, names) -> None:
                 raise SystemExit(f"ab_pair: {v} failed:\n{got.stderr[-2000:]}")
             rate, h = got.stdout.split()[-2:]
             rates[v].append(float(rate))
-            hashes[v] = h
+            if hashes.setdefault(v, h) != h:  # a run is a function of its configuration
+                raise SystemExit(f"ab_pair: {v} ended in state {h} after {hashes[v]} before")
             print(f"{v}: {float(rate) / 1e6:.4f} M coll/s", file=sys.stderr)
     ref = np.mean(rates[a.versions[0]])
     print(f"N = {int(a.N)}, area fraction {a.eta}, t_end = {a.t_end}, {a.processes} processes "

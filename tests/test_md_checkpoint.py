@@ -99,6 +99,26 @@ def test_checkpoint_written_atomically(tmp_path):
     assert names == ["run.ckpt.npz"]  # no temporary file left behind
 
 
+def test_checkpoint_streams_to_disk(tmp_path):
+    """A checkpoint is written straight into its file: building the zip in memory first cost a
+    N = 1e6 run ~390 MB of peak RSS (953 -> 560 MB, docs/performance.md)."""
+    import tracemalloc
+
+    from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint
+
+    # 32 MiB: numpy writes an array into a zip member in chunks of at most 16 MiB
+    D = np.random.default_rng(0).random((1 << 19, 8))
+    tracemalloc.start()
+    try:
+        write_checkpoint(tmp_path / "c.npz", {"D": D}, {"finished": False})
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 0.6 * D.nbytes, peak
+    arrays, header = read_checkpoint(tmp_path / "c.npz")
+    assert np.array_equal(arrays["D"], D) and header["finished"] is False
+
+
 _CHILD = textwrap.dedent(
     """
     import sys

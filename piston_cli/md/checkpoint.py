@@ -9,7 +9,6 @@ leaves either the old or the new checkpoint, never a torn one.
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import zipfile
@@ -27,12 +26,13 @@ def write_checkpoint(path: Path, arrays: dict[str, np.ndarray], header: dict) ->
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    buf = io.BytesIO()
     payload = dict(arrays)
     payload["header"] = np.frombuffer(json.dumps({"format": FORMAT, **header}).encode(), np.uint8)
-    np.savez(buf, **payload)
+    # streamed into the file (numpy copies at most 16 MiB of an array at a time), not built in
+    # a BytesIO first: that held 1.5x the payload (80 MB at N = 1e6) and raised a 1e6 run's
+    # peak RSS from 560 to 953 MB (docs/performance.md)
     with open(tmp, "wb") as f:
-        f.write(buf.getbuffer())
+        np.savez(f, **payload)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)

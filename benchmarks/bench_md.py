@@ -179,26 +179,33 @@ def steady_rate(cfg, repeat=1):
     return best
 
 
-def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0):
+def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0, rounds=3):
     """N = 1e6: memory and cost per collision against N = 1e4 at the same density, both as a
     whole run (bench_rate: setup and first rebuild included) and as the event loop's steady
     state (steady_rate). With the default md.sync_events a sync comes every 16 N events (see
     engine.sync_interval): the whole run (t_end = 2, ~1e7 events) has only the initial rebuild,
     so the steady state runs to t_end = 7 (~3.4e7 events), which includes two syncs at their
-    share of a long run."""
+    share of a long run.
+
+    The ratio is measured in ``rounds`` rounds, each an N = 1e4 reference (best of 3, 0.5 s
+    each) right before an N = 1e6 run (~10 s): the machine has slow phases of seconds to
+    minutes (the AMD EPYC host of the eighth round ran the same N = 1e4 loop at 1.17-1.71 M
+    coll/s within minutes), and a reference and a 1e6 run taken minutes apart gave ratios from
+    1.77 to 2.17 in three calls. The median of the rounds' ratios is printed with their range."""
     cfg = scene(N, eta, 1.0, t_end)
-    # the N = 1e4 reference, best of 7 (0.5 s each): the machine has slow phases of a few
-    # seconds, and a reference caught in one (1.49 instead of 2.04 M coll/s, seen twice with
-    # best of 3) flatters the ratio
-    small = steady_rate(scene(10_000, eta, 1.0, 30.0), 7)
     rate, res = bench_rate("large", cfg, repeat)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"large    peak RSS {rss:.0f} MB")
-    # best of 3 (10 s each): a single run caught a slow phase of the machine too often
-    big = steady_rate(cfg.replace(t_end=7.0), max(repeat, 3))
-    print(f"large    steady state (event loop incl. syncs, setup excluded): N=1e4 {small[0] / 1e6:.3f} M coll/s, "
-          f"N=1e6 {big[0] / 1e6:.3f} M coll/s (setup {big[2]:.1f} s CPU): cost per collision "
-          f"{small[0] / big[0]:.2f}x that at N=1e4")
+    ratios = []
+    for k in range(rounds):
+        small = steady_rate(scene(10_000, eta, 1.0, 30.0), 3)
+        big = steady_rate(cfg.replace(t_end=7.0), 1)
+        ratios.append(small[0] / big[0])
+        print(f"large    round {k + 1}: steady state (event loop incl. syncs, setup excluded) N=1e4 "
+              f"{small[0] / 1e6:.3f} M coll/s, N=1e6 {big[0] / 1e6:.3f} M coll/s (setup "
+              f"{big[2]:.1f} s CPU): cost per collision {ratios[-1]:.2f}x that at N=1e4")
+    print(f"large    cost per collision at N=1e6: median {float(np.median(ratios)):.2f}x that at "
+          f"N=1e4 (rounds {min(ratios):.2f}-{max(ratios):.2f}x)")
     return rate, rss
 
 

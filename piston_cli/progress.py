@@ -31,7 +31,10 @@ class ProgressBar:
         self.stream = stream if stream is not None else sys.stderr
         self.min_interval = min_interval
         self.start = time.monotonic()
-        self._last = 0.0
+        # the first report is always drawn: time.monotonic() counts from an arbitrary point
+        # (the boot, on Linux), so a start value of 0 throttled it on a machine up for less
+        # than min_interval
+        self._last = -math.inf
         self._drawn = False
 
     def fraction(self, t: float) -> float:

@@ -3,6 +3,7 @@
 import io
 import math
 
+from piston_cli import progress
 from piston_cli.progress import ProgressBar
 
 
@@ -12,7 +13,10 @@ def test_fraction_is_log_time():
     assert math.isclose(bar.fraction(1e3), math.log1p(1e3) / math.log1p(1e6))
 
 
-def test_draws_rate_and_throttles():
+def test_draws_rate_and_throttles(monkeypatch):
+    # a clock that starts near 0, as time.monotonic() does on a machine booted minutes ago (a
+    # first report was throttled there)
+    monkeypatch.setattr(progress.time, "monotonic", lambda: 5.0)
     out = io.StringIO()
     bar = ProgressBar(1e6, label="md ", stream=out, min_interval=3600.0)
     bar(1e3, {"collisions_per_second": 2.5e6, "collisions": 12345})

@@ -47,6 +47,7 @@ from piston_cli import observables
 from piston_cli.config import RunConfig
 from piston_cli.errors import ConfigError
 from piston_cli.md import kernel as K
+from piston_cli.md import precompile
 from piston_cli.md import queue as event_queue
 from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint
 from piston_cli.md.state import MdState, initial_state, species  # noqa: F401 (re-exported)
@@ -370,12 +371,18 @@ class _Engine:
     def advance_all(self) -> None:
         K.advance_all(self.Df, self.P, self.Q, self.S)
 
+    def loop_args(self, times, snaps, budget: int) -> tuple:
+        """The event loop's arguments (also what precompile.loop_types types)."""
+        return (self.Df, self.DI, self.Gf, self.GF, self.et, self.Gf, self.head, self.hh, self.hb,
+                self.bt, self.bl, self.bh, self.P, self.Q, self.S, self.I, times, snaps, self.outt,
+                self.out, self.outi, budget)
+
     def run_block(self, times, snaps, budget: int) -> int:
         # the large-N loop (its prefetch pipeline) is a separate compilation (kernel._specialised)
-        loop = K.run_block_lookahead if self.Q[K.Q_LOOKAHEAD] else K.run_block
-        return int(loop(self.Df, self.DI, self.Gf, self.GF, self.et, self.Gf, self.head, self.hh, self.hb, self.bt,
-                        self.bl, self.bh, self.P, self.Q, self.S, self.I, times, snaps, self.outt,
-                        self.out, self.outi, budget))
+        lookahead = bool(self.Q[K.Q_LOOKAHEAD])
+        precompile.wait(lookahead)  # on a cold cache: the loop compiled by a second process
+        loop = K.run_block_lookahead if lookahead else K.run_block
+        return int(loop(*self.loop_args(times, snaps, budget)))
 
     def positions(self, t_abs: float):
         N = self.N
@@ -422,9 +429,16 @@ def _header(cfg: RunConfig, finished: bool, stop_reason: str = "") -> dict:
 
 def prepare(cfg: RunConfig) -> MdState:
     """The initial state (raises ConfigError if the disks cannot be placed): call it before any
-    output file is touched and pass the result to :func:`run_md` as ``prepared``."""
+    output file is touched and pass the result to :func:`run_md` as ``prepared``. On a cold numba
+    cache it also starts compiling the event loop in a second process (precompile.py)."""
     _check_size(cfg)
-    return initial_state(cfg)
+    st = initial_state(cfg)
+    _start_loop_compile(cfg)  # after the placement, which may refuse the configuration
+    return st
+
+
+def _start_loop_compile(cfg: RunConfig) -> None:
+    precompile.start(cfg.N1 + cfg.N2 > K.LOOKAHEAD_N)
 
 
 def _check_size(cfg: RunConfig) -> None:
@@ -464,6 +478,7 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
             return _result(eng, header.get("stop_reason", "t_end"), wall0)
     else:
         eng.load_state(prepared if prepared is not None else initial_state(cfg))
+    _start_loop_compile(cfg)  # if prepare() has not (a resumed run, or no prepared state)
     last_sync = eng.sync_arrays()
     eng.rebuild()
     last_ckpt = time.monotonic()

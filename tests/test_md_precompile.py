@@ -1,5 +1,8 @@
 """The event loop compiled by a second process on a cold numba cache (piston_cli/md/precompile.py)."""
 
+import os
+import subprocess
+import sys
 import types
 
 from piston_cli.config import from_dict
@@ -18,6 +21,16 @@ def test_loop_types_are_the_signature_a_run_uses():
     would find no cached loop for its arguments and compile it again."""
     _small_run()
     assert precompile.loop_types() in K.run_block.signatures
+
+
+def test_cache_check_tells_a_cold_cache_from_a_warm_one(tmp_path):
+    _small_run()  # the loop is in this process's cache now
+    assert precompile._cached(K.run_block)
+    code = ("from piston_cli.md import kernel as K, precompile as p; "
+            "print(p._cached(K.run_block), p._cached(K.run_block_lookahead))")
+    out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)),
+                         capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False"]
 
 
 def test_start_does_nothing_when_the_loop_is_here_or_turned_off(monkeypatch):

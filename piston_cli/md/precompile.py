@@ -11,8 +11,8 @@ waits for it, and the run then loads the loop from the cache instead of compilin
 Nothing depends on it for correctness: numba writes its cache files atomically (a temporary file
 renamed), so two processes compiling one kernel are safe, and if the second process fails or is
 not started the run compiles the loop itself, as before. ``GRANPISTON_PRECOMPILE=0`` turns it
-off. Only a cold cache starts it: a loop already compiled or loaded in this process, or one whose
-cache index exists, costs nothing.
+off. Only a cold cache starts it: a loop already compiled or loaded in this process, or one with
+a fresh cache index, costs nothing.
 """
 
 from __future__ import annotations
@@ -36,11 +36,12 @@ def _loop(lookahead: bool):
 
 
 def _cached(dispatcher) -> bool:
-    """Whether dispatcher's on-disk cache has an index. This reads numba's private cache layout;
-    on any surprise it answers True, so that no second process starts."""
+    """Whether dispatcher's on-disk cache has a fresh index with entries (numba drops an index
+    whose source stamp is not the source file's). This reads numba's private cache layout; on
+    any surprise it answers True, so that no second process starts."""
     try:
-        return os.path.exists(dispatcher._cache._cache_file._index_path)
-    except AttributeError:
+        return bool(dispatcher._cache._cache_file._load_index())
+    except Exception:  # noqa: BLE001 (a private API: any failure means "do nothing")
         return True
 
 

@@ -246,6 +246,9 @@ def warm_worker() -> dict:
     are loaded from the on-disk cache (or compiled into it) before the first real run. Idempotent."""
     if "seconds" in _WARM:
         return dict(_WARM["info"])
+    # pool workers usually fill the cores already: no second process to compile the event loop
+    # (md/precompile.py) beside each of them
+    os.environ.setdefault("GRANPISTON_PRECOMPILE", "0")
     t0 = time.monotonic()
     from piston_cli import runner
 

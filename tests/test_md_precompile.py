@@ -1,9 +1,13 @@
 """The event loop compiled by a second process on a cold numba cache (piston_cli/md/precompile.py)."""
 
+import json
 import os
 import subprocess
 import sys
+import textwrap
 import types
+
+import pytest
 
 from piston_cli.config import from_dict
 from piston_cli.md import kernel as K
@@ -12,8 +16,20 @@ from piston_cli.md.sink import run_in_memory
 
 
 def _small_run():
-    run_in_memory(from_dict(dict(N1=20, N2=20, alpha=0.95, M=20.0, Lx=20.0, Ly=10.0, T1=1.0,
-                                 T2=1.0, t_end=20.0, seed=3)))
+    """The MdResult of a small MD run."""
+    return run_in_memory(from_dict(dict(N1=20, N2=20, alpha=0.95, M=20.0, Lx=20.0, Ly=10.0, T1=1.0,
+                                        T2=1.0, t_end=20.0, seed=3)))[0]
+
+
+@pytest.fixture
+def cold(monkeypatch):
+    """precompile as on a cold cache (this process has the loop already: faked), with no child
+    of another test pending."""
+    monkeypatch.setattr(precompile, "_pending", {})
+    monkeypatch.setattr(precompile, "_loop", lambda la: types.SimpleNamespace(signatures=[]))
+    monkeypatch.setattr(precompile, "_cached", lambda d: False)
+    monkeypatch.delenv("GRANPISTON_PRECOMPILE", raising=False)
+    return precompile
 
 
 def test_loop_types_are_the_signature_a_run_uses():
@@ -34,40 +50,94 @@ def test_cache_check_tells_a_cold_cache_from_a_warm_one(tmp_path):
 
 
 def test_start_does_nothing_when_the_loop_is_here_or_turned_off(monkeypatch):
+    monkeypatch.setattr(precompile, "_pending", {})
     _small_run()
     precompile.start(False)  # compiled or loaded in this process already
-    assert False not in precompile._pending
+    assert precompile._pending == {}
     monkeypatch.setattr(precompile, "_loop", lambda la: types.SimpleNamespace(signatures=[]))
     monkeypatch.setattr(precompile, "_cached", lambda d: False)
     monkeypatch.setenv("GRANPISTON_PRECOMPILE", "0")
     precompile.start(False)
-    assert False not in precompile._pending
+    assert precompile._pending == {}
 
 
-def test_second_process_compiles_the_loop_into_the_cache(tmp_path, monkeypatch, capsys):
-    """start() on a cold cache (faked: this process has the loop) launches the second process;
-    wait() returns once it has written the loop into the cache (a fresh NUMBA_CACHE_DIR)."""
-    monkeypatch.setattr(precompile, "_loop", lambda la: types.SimpleNamespace(signatures=[]))
-    monkeypatch.setattr(precompile, "_cached", lambda d: False)
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    monkeypatch.delenv("GRANPISTON_PRECOMPILE", raising=False)
-    precompile.start(False)
-    assert False in precompile._pending
-    precompile.wait(False)
-    assert False not in precompile._pending
-    assert capsys.readouterr().err == ""
-    assert list(tmp_path.rglob("kernel.run_block-*.nbi")) and list(tmp_path.rglob("kernel.run_block-*.nbc"))
-    assert not list(tmp_path.rglob("kernel.run_block_lookahead-*"))
+_COLD_RUN = textwrap.dedent(
+    """
+    import json
+    from piston_cli.config import from_dict
+    from piston_cli.md import kernel as K
+    from piston_cli.md.sink import run_in_memory
+    r = run_in_memory(from_dict(dict(N1=20, N2=20, alpha=0.95, M=20.0, Lx=20.0, Ly=10.0, T1=1.0,
+                                     T2=1.0, t_end=20.0, seed=3)))[0]
+    st = K.run_block.stats
+    print(json.dumps(dict(hits=sum(st.cache_hits.values()), misses=sum(st.cache_misses.values()),
+                          collisions=r.collisions)))
+    """
+)
 
 
-def test_a_failed_second_process_is_reported_and_the_run_goes_on(monkeypatch, capsys):
-    monkeypatch.setattr(precompile, "_loop", lambda la: types.SimpleNamespace(signatures=[]))
-    monkeypatch.setattr(precompile, "_cached", lambda d: False)
-    monkeypatch.delenv("GRANPISTON_PRECOMPILE", raising=False)
+def test_cold_run_loads_the_loop_compiled_by_the_second_process(tmp_path):
+    """The promise itself: a run on an empty cache gets its event loop from the cache (a hit, no
+    compile of its own), written there by the second process, and runs as before."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    env.pop("GRANPISTON_PRECOMPILE", None)
+    p = subprocess.run([sys.executable, "-c", _COLD_RUN], env=env, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert p.stderr == ""
+    got = json.loads(p.stdout)
+    assert got["hits"] == 1 and got["misses"] == 0
+    assert got["collisions"] == _small_run().collisions
+    assert not list(tmp_path.rglob("kernel.run_block_lookahead-*"))  # only the variant needed
+
+
+def test_a_failed_second_process_is_reported_and_the_run_goes_on(cold, monkeypatch, capsys):
     monkeypatch.setattr(precompile, "__name__", "piston_cli.md.no_such_module")
     precompile.start(True)
-    precompile.wait(True)
+    assert True in precompile._pending
+    assert precompile.wait(True)
     err = capsys.readouterr().err
     assert "compiling the event loop in a second process failed" in err and "no_such_module" in err
     assert err.count("\n") == 1
-    _small_run()  # the run itself is unaffected
+    assert precompile._pending == {}
+
+
+def test_a_stop_while_waiting_stops_the_second_process(cold, tmp_path, monkeypatch, capsys):
+    """A Ctrl-C during the wait: the child (in a session of its own, so the terminal's signal
+    does not reach it) is stopped at once, and wait says so instead of compiling."""
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    precompile.start(False)
+    proc = precompile._pending[False][0]
+    assert not precompile.wait(False, stop=lambda: True)
+    assert proc.returncode is not None and proc.returncode < 0  # killed, not finished
+    assert capsys.readouterr().err == ""
+    assert precompile._pending == {}
+
+
+def test_the_second_process_ends_with_the_run(cold, tmp_path, monkeypatch):
+    """The child's stdin is a pipe from the run: when the run is gone (here: the pipe closed, as
+    at a kill -9), the child exits instead of compiling on."""
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    precompile.start(False)
+    proc, err = precompile._pending.pop(False)
+    proc.stdin.close()
+    assert proc.wait(timeout=30) == 3
+    err.close()
+
+
+def test_a_run_stopped_while_its_loop_compiles_ends_interrupted_and_resumable(tmp_path, monkeypatch):
+    """A stop during the wait ends the run as an interrupt does: checkpoint written, status
+    "interrupted", no event run; the resumed run then equals an uninterrupted one."""
+    from piston_cli.runtime import RunControl
+
+    cfg = from_dict(dict(N1=20, N2=20, alpha=0.95, M=20.0, Lx=20.0, Ly=10.0, T1=1.0, T2=1.0,
+                         t_end=20.0, seed=3))
+    real_wait = precompile.wait
+    monkeypatch.setattr(precompile, "wait", lambda la, stop=None: not (stop is not None and stop()))
+    control = RunControl()
+    control.request_stop("SIGINT")
+    res, _ = run_in_memory(cfg, checkpoint_dir=tmp_path, control=control)
+    assert res.stop_reason == "interrupted" and res.events == 0
+    assert (tmp_path / "run.ckpt.npz").exists()
+    monkeypatch.setattr(precompile, "wait", real_wait)
+    resumed, _ = run_in_memory(cfg, checkpoint_dir=tmp_path, resume=True)
+    assert resumed.stop_reason == "t_end" and resumed.collisions == _small_run().collisions

@@ -31,10 +31,14 @@ def write_checkpoint(path: Path, arrays: dict[str, np.ndarray], header: dict) ->
     # streamed into the file (numpy copies at most 16 MiB of an array at a time), not built in
     # a BytesIO first: that held 1.5x the payload (80 MB at N = 1e6) and raised a 1e6 run's
     # peak RSS from 560 to 953 MB (docs/performance.md)
-    with open(tmp, "wb") as f:
-        np.savez(f, **payload)
-        f.flush()
-        os.fsync(f.fileno())
+    try:
+        with open(tmp, "wb") as f:
+            np.savez(f, **payload)
+            f.flush()
+            os.fsync(f.fileno())
+    except BaseException:  # a full disk, an interrupt: no partial temporary file left behind
+        tmp.unlink(missing_ok=True)
+        raise
     os.replace(tmp, path)
     try:
         fd = os.open(path.parent, os.O_RDONLY)

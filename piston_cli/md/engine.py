@@ -491,6 +491,18 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
     rate_coll = eng.I[K.I_COLL]
     rate_wall = time.monotonic()
     coll_per_s = 0.0
+
+    def interrupted() -> MdResult:
+        writer.flush()
+        write_checkpoint(checkpoint_path, last_sync, _header(cfg, False))
+        _attrs(eng, writer, "interrupted")
+        writer.flush()
+        return _result(eng, "interrupted", wall0)
+
+    # on a cold cache, the loop compiled by a second process (precompile.py): a stop asked for
+    # meanwhile ends the run here, without compiling the loop
+    if not precompile.wait(bool(eng.Q[K.Q_LOOKAHEAD]), lambda: control.stop_requested):
+        return interrupted()
     while True:
         c0 = time.monotonic()
         status = eng.run_block(times, snaps, budget)
@@ -522,11 +534,7 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
                            collisions_per_second=float(coll_per_s))
             last_report = now
         if control.stop_requested:
-            writer.flush()
-            write_checkpoint(checkpoint_path, last_sync, _header(cfg, False))
-            _attrs(eng, writer, "interrupted")
-            writer.flush()
-            return _result(eng, "interrupted", wall0)
+            return interrupted()
 
 
 def _attrs(eng: _Engine, writer, reason: str) -> None:

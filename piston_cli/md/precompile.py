@@ -10,23 +10,37 @@ waits for it, and the run then loads the loop from the cache instead of compilin
 
 Nothing depends on it for correctness: numba writes its cache files atomically (a temporary file
 renamed), so two processes compiling one kernel are safe, and if the second process fails or is
-not started the run compiles the loop itself, as before. ``GRANPISTON_PRECOMPILE=0`` turns it
-off. Only a cold cache starts it: a loop already compiled or loaded in this process, or one with
-a fresh cache index, costs nothing.
+not started the run compiles the loop itself, as before (a failure is reported in one line).
+``GRANPISTON_PRECOMPILE=0`` turns it off; pool workers of a sweep turn it off (they fill the
+cores already). Only a cold cache starts it: a loop already compiled or loaded in this process,
+or one with a fresh cache index, costs nothing.
+
+The child never outlives its use: it runs in a session of its own, so that a Ctrl-C or SIGTERM
+to the terminal's process group reaches only the run, which stops the child while waiting
+(:func:`wait`'s ``stop``) and ends as interrupted without compiling the loop; it exits when its
+stdin, a pipe from the run, reaches end of file (the run gone, kill -9 included); and the run
+stops a child it has not waited for at exit.
 """
 
 from __future__ import annotations
 
+import atexit
 import os
 import subprocess
 import sys
+import tempfile
+import threading
+import time
 
 import numpy as np
 
 from . import kernel as K
 
-#: the second process of each loop variant (True: run_block_lookahead), until waited for
-_pending: dict[bool, subprocess.Popen] = {}
+#: the second process of each loop variant (True: run_block_lookahead), until waited for, with
+#: the temporary file that takes its stderr
+_pending: dict[bool, tuple[subprocess.Popen, object]] = {}
+#: one thread at a time starts or waits (a Dask worker may run tasks in threads)
+_lock = threading.Lock()
 #: how long a run waits for the second process before compiling the loop itself
 WAIT_SECONDS = 600.0
 
@@ -47,39 +61,83 @@ def _cached(dispatcher) -> bool:
 
 def start(lookahead: bool) -> None:
     """Start compiling the event loop (the large-N variant if ``lookahead``) in a second process,
-    if this process has not got it yet and the on-disk cache has no index for it."""
-    if os.environ.get("GRANPISTON_PRECOMPILE", "1") == "0" or lookahead in _pending:
+    if this process has not got it yet and the on-disk cache has no fresh index for it."""
+    if os.environ.get("GRANPISTON_PRECOMPILE", "1") == "0":
         return
-    loop = _loop(lookahead)
-    if loop.signatures or _cached(loop):
-        return
-    # the child must import this very package (also a renamed copy, as in benchmarks/ab_pair.py)
-    path = [os.path.abspath(p) for p in sys.path if p]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
-    try:
-        _pending[lookahead] = subprocess.Popen(
-            [sys.executable, "-m", __name__, "1" if lookahead else "0"], env=env,
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    except OSError:  # no second process: the run compiles the loop itself
-        pass
+    with _lock:
+        if lookahead in _pending:
+            return
+        loop = _loop(lookahead)
+        if loop.signatures or _cached(loop):
+            return
+        # the child imports this very package (also a renamed copy, as in benchmarks/ab_pair.py):
+        # this process's sys.path, and -P so that the child's working directory does not come
+        # first. It runs in a session of its own: a Ctrl-C or a SIGTERM to the terminal's
+        # process group is the run's to handle (it stops the child, see wait); its stdin is a
+        # pipe whose end tells it that this process is gone (main)
+        path = [os.path.abspath(p) for p in sys.path if p]
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
+        try:
+            err = tempfile.TemporaryFile()
+            proc = subprocess.Popen(
+                [sys.executable, "-P", "-m", __name__, "1" if lookahead else "0"], env=env,
+                stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=err,
+                start_new_session=True)
+        except Exception:  # noqa: BLE001 (no second process: the run compiles the loop itself)
+            return
+        _pending[lookahead] = (proc, err)
 
 
-def wait(lookahead: bool) -> None:
+def wait(lookahead: bool, stop=None) -> bool:
     """Wait for the second process of this loop variant, if one was started (at most
-    WAIT_SECONDS; then it is stopped and the run compiles the loop itself)."""
-    proc = _pending.pop(lookahead, None)
-    if proc is None:
-        return
-    try:
-        err = proc.communicate(timeout=WAIT_SECONDS)[1]
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
-        return
-    if proc.returncode != 0:  # say so (the run goes on and compiles the loop itself)
-        last = err.decode(errors="replace").strip().splitlines()[-1:] or ["no message"]
-        sys.stderr.write(f"granpiston: compiling the event loop in a second process failed "
-                         f"(exit {proc.returncode}: {last[0]}); compiling it here\n")
+    WAIT_SECONDS; then it is stopped and the run compiles the loop itself). ``stop``: a
+    callable polled while waiting; when it returns True the child is stopped and wait returns
+    False (the run stops without the loop). Returns True otherwise."""
+    with _lock:
+        got = _pending.pop(lookahead, None)
+        if got is None:
+            return True
+        proc, err = got
+        t_end = time.monotonic() + WAIT_SECONDS
+        while proc.poll() is None:
+            if (stop is not None and stop()) or time.monotonic() > t_end:
+                _kill(proc)
+                err.close()
+                if stop is not None and stop():
+                    return False
+                sys.stderr.write(f"granpiston: compiling the event loop in a second process "
+                                 f"took over {WAIT_SECONDS:g} s; stopped it, compiling it here\n")
+                return True
+            time.sleep(0.02)
+        if proc.returncode != 0:  # say so (the run goes on and compiles the loop itself)
+            err.seek(0)
+            last = err.read().decode(errors="replace").strip().splitlines()[-1:] or ["no message"]
+            sys.stderr.write(f"granpiston: compiling the event loop in a second process failed "
+                             f"(exit {proc.returncode}: {last[0]}); compiling it here\n")
+        err.close()
+        _close(proc)
+        return True
+
+
+def _kill(proc: subprocess.Popen) -> None:
+    proc.kill()
+    proc.wait()
+    _close(proc)
+
+
+def _close(proc: subprocess.Popen) -> None:
+    if proc.stdin is not None:
+        proc.stdin.close()
+
+
+@atexit.register
+def _stop_pending() -> None:
+    """A run that ends before waiting (an error, an early return) leaves no child behind."""
+    for proc, err in list(_pending.values()):
+        if proc.poll() is None:
+            _kill(proc)
+        err.close()
+    _pending.clear()
 
 
 def loop_types() -> tuple:
@@ -98,8 +156,21 @@ def loop_types() -> tuple:
     return tuple(typeof(a) for a in eng.loop_args(times, snaps, 1))
 
 
+def _exit_with_parent() -> None:
+    """The child's watchdog: its stdin is a pipe from the run, which reaches end of file when the
+    run ends, however it ends (kill -9 included); the compile is then of no use to anyone."""
+    # the raw descriptor, not sys.stdin: a daemon thread blocked in a buffered read holds the
+    # buffer's lock, and the interpreter's shutdown then aborts on it (seen: exit -6)
+    try:
+        while os.read(0, 1 << 16):
+            pass
+    finally:
+        os._exit(3)
+
+
 def main(argv: list[str]) -> int:
     lookahead = argv[:1] == ["1"]
+    threading.Thread(target=_exit_with_parent, daemon=True).start()
     _loop(lookahead).compile(loop_types())
     return 0
 

@@ -432,9 +432,10 @@ def prepare(cfg: RunConfig) -> MdState:
     output file is touched and pass the result to :func:`run_md` as ``prepared``. On a cold numba
     cache it also starts compiling the event loop in a second process (precompile.py)."""
     _check_size(cfg)
-    st = initial_state(cfg)
-    _start_loop_compile(cfg)  # after the placement, which may refuse the configuration
-    return st
+    # first: the second process then overlaps the placement's compile too (a configuration that
+    # the placement refuses ends the run, and its exit stops the child)
+    _start_loop_compile(cfg)
+    return initial_state(cfg)
 
 
 def _start_loop_compile(cfg: RunConfig) -> None:

@@ -86,6 +86,7 @@ def start(lookahead: bool) -> None:
         except Exception:  # noqa: BLE001 (no second process: the run compiles the loop itself)
             return
         _pending[lookahead] = (proc, err)
+    compile_callees()
 
 
 def wait(lookahead: bool, stop=None) -> bool:
@@ -140,11 +141,9 @@ def _stop_pending() -> None:
     _pending.clear()
 
 
-def loop_types() -> tuple:
-    """The numba argument types of the event loop as an engine calls it (from a tiny engine:
-    the types do not depend on the number of disks)."""
-    from numba import typeof
-
+def _loop_args() -> tuple:
+    """The event loop's arguments as an engine passes them, from a tiny engine (their numba
+    types do not depend on the number of disks)."""
     from ..config import from_dict
     from .engine import _Engine
 
@@ -153,7 +152,29 @@ def loop_types() -> tuple:
     eng = _Engine(cfg)
     times = np.ascontiguousarray(np.zeros(1))
     snaps = np.ascontiguousarray(np.zeros(0))
-    return tuple(typeof(a) for a in eng.loop_args(times, snaps, 1))
+    return eng.loop_args(times, snaps, 1)
+
+
+def loop_types() -> tuple:
+    """The numba argument types of the event loop as an engine calls it."""
+    from numba import typeof
+
+    return tuple(typeof(a) for a in _loop_args())
+
+
+def compile_callees() -> None:
+    """Compile (or load) the kernels that the event loop calls: run_tick (with the queue update
+    and piston check copies it calls), record_sample and _set_zone. Done by the run right after
+    it starts the second process: that process spends its first ~8 s importing and inlining
+    run_block's helpers before its type inference needs these, and then loads them from the
+    cache instead of compiling them (~6 s off the compile's critical path)."""
+    from numba import typeof
+
+    a = _loop_args()
+    D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times, snaps, outt, out, outi = a[:21]
+    K.run_tick.compile(tuple(typeof(x) for x in a[:16]))
+    K.record_sample.compile(tuple(typeof(x) for x in (0.0, outt, out, outi, P, Q, S, I)))
+    K._set_zone.compile(tuple(typeof(x) for x in (S, P, Q, I)))
 
 
 def _exit_with_parent() -> None:

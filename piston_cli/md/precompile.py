@@ -5,8 +5,11 @@ the first MD run compiles its kernels in the order it meets them: the placement,
 and ``rebuild`` with its copy of the prediction first (~8.5 s on the AMD host of
 docs/performance.md), then the event loop, ``run_block`` with the kernels it calls (~24.5 s).
 :func:`start`, called when a run begins, launches ``python -m <this module>``, which compiles the
-loop into the on-disk cache meanwhile; :func:`wait`, called before the first block of events,
-waits for it, and the run then loads the loop from the cache instead of compiling it.
+loop into the on-disk cache meanwhile, and then compiles the kernels that the loop calls
+(:func:`compile_callees`), which the child needs only after ~8 s of import and inlining and then
+loads from the cache; :func:`wait`, called before the first block of events, waits for the
+child, and the run then loads the loop from the cache instead of compiling it. Cold fig. 1 on
+the AMD host: 22.8-27.8 s instead of 37-40 s (docs/performance.md, eighth round).
 
 Nothing depends on it for correctness: numba writes its cache files atomically (a temporary file
 renamed), so two processes compiling one kernel are safe, and if the second process fails or is

@@ -198,6 +198,7 @@ def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0, rounds=3):
     print(f"large    peak RSS {rss:.0f} MB")
     ratios = []
     for k in range(rounds):
+        print(f"large    round {k + 1}: probe {probe():.2f} M coll/s")
         small = steady_rate(scene(10_000, eta, 1.0, 30.0), 3)
         big = steady_rate(cfg.replace(t_end=7.0), 1)
         ratios.append(small[0] / big[0])
@@ -218,6 +219,14 @@ def warm_cpu(seconds=3.0):
     return x
 
 
+def probe() -> float:
+    """The machine's current speed for this code: M coll/s of a small dense gas whose rows fit in
+    L2 (N = 2000, ~0.2 s). Printed around every benchmark: the project's hosts have slow phases
+    (the AMD EPYC host ran the N = 1e4 loop at 1.17-1.71 M coll/s within minutes), and a figure
+    is comparable with another only at a similar probe."""
+    return steady_rate(scene(2000, 0.5, 1.0, 20.0))[0] / 1e6
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("names", nargs="*", default=["dense", "dilute", "cooling", "fig1", "fig1collapse"])
@@ -229,6 +238,7 @@ def main(argv=None):
     run_in_memory(scene(200, 0.3, 0.9, 1.0))
     warm_cpu()
     for name in a.names:
+        print(f"probe    {probe():.2f} M coll/s (N = 2000 dense, rows in L2)")
         if name in ("dense", "dilute"):
             cfg = scene(10_000, 0.5, 1.0, 30.0) if name == "dense" else scene(10_000, 0.03, 1.0, 600.0)
             bench_rate(name, cfg, a.repeat)
@@ -244,6 +254,7 @@ def main(argv=None):
             bench_large(1)
         else:
             sys.exit(f"unknown benchmark {name}")
+    print(f"probe    {probe():.2f} M coll/s (N = 2000 dense, rows in L2)")
 
 
 if __name__ == "__main__":

@@ -479,7 +479,8 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
             return _result(eng, header.get("stop_reason", "t_end"), wall0)
     else:
         eng.load_state(prepared if prepared is not None else initial_state(cfg))
-    _start_loop_compile(cfg)  # if prepare() has not (a resumed run, or no prepared state)
+    if resume or prepared is None:  # else prepare() has started it
+        _start_loop_compile(cfg)
     last_sync = eng.sync_arrays()
     eng.rebuild()
     last_ckpt = time.monotonic()

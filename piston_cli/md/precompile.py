@@ -97,6 +97,8 @@ def wait(lookahead: bool, stop=None) -> bool:
     WAIT_SECONDS; then it is stopped and the run compiles the loop itself). ``stop``: a
     callable polled while waiting; when it returns True the child is stopped and wait returns
     False (the run stops without the loop). Returns True otherwise."""
+    if lookahead not in _pending:  # the usual case, once per block of events: no lock
+        return True
     with _lock:
         got = _pending.pop(lookahead, None)
         if got is None:
@@ -104,10 +106,11 @@ def wait(lookahead: bool, stop=None) -> bool:
         proc, err = got
         t_end = time.monotonic() + WAIT_SECONDS
         while proc.poll() is None:
-            if (stop is not None and stop()) or time.monotonic() > t_end:
+            stopped = stop is not None and stop()
+            if stopped or time.monotonic() > t_end:
                 _kill(proc)
                 err.close()
-                if stop is not None and stop():
+                if stopped:
                     return False
                 sys.stderr.write(f"granpiston: compiling the event loop in a second process "
                                  f"took over {WAIT_SECONDS:g} s; stopped it, compiling it here\n")
@@ -152,17 +155,18 @@ def _loop_args() -> tuple:
 
     cfg = from_dict(dict(N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0, T2=1.0,
                          t_end=5.0))
-    eng = _Engine(cfg)
-    times = np.ascontiguousarray(np.zeros(1))
-    snaps = np.ascontiguousarray(np.zeros(0))
-    return eng.loop_args(times, snaps, 1)
+    return _Engine(cfg).loop_args(np.zeros(1), np.zeros(0), 1)
+
+
+def _types(args) -> tuple:
+    from numba import typeof
+
+    return tuple(typeof(a) for a in args)
 
 
 def loop_types() -> tuple:
     """The numba argument types of the event loop as an engine calls it."""
-    from numba import typeof
-
-    return tuple(typeof(a) for a in _loop_args())
+    return _types(_loop_args())
 
 
 def compile_callees() -> None:
@@ -171,13 +175,12 @@ def compile_callees() -> None:
     it starts the second process: that process spends its first ~8 s importing and inlining
     run_block's helpers before its type inference needs these, and then loads them from the
     cache instead of compiling them (~6 s off the compile's critical path)."""
-    from numba import typeof
-
     a = _loop_args()
-    D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times, snaps, outt, out, outi = a[:21]
-    K.run_tick.compile(tuple(typeof(x) for x in a[:16]))
-    K.record_sample.compile(tuple(typeof(x) for x in (0.0, outt, out, outi, P, Q, S, I)))
-    K._set_zone.compile(tuple(typeof(x) for x in (S, P, Q, I)))
+    P, Q, S, I = a[12:16]
+    outt, out, outi = a[18:21]
+    K.run_tick.compile(_types(a[:16]))
+    K.record_sample.compile(_types((0.0, outt, out, outi, P, Q, S, I)))
+    K._set_zone.compile(_types((S, P, Q, I)))
 
 
 def _exit_with_parent() -> None:

@@ -40,7 +40,8 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
   for the kernels that do not allocate: no reference counting in the loop.
 * Software prefetch (prefetch.py) of the likely next event's rows and of the cells a full scan
   is about to walk; above LOOKAHEAD_N disks (Q_LOOKAHEAD) a three-stage pipeline of requests
-  over the next three events instead.
+  over the next three events instead; the deferred crossings of a tick (run_tick) run under a
+  three-stage pipeline of their own over the tick's list of disks.
 
 Units: lengths in sigma, masses in m, k_B = 1.
 """
@@ -928,6 +929,43 @@ def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S,
             _queue_update_call(Q[Q_N], et, hh, hb, bt)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _prefetch_crossing(i, G, bl, head, Q):
+    """Request the cell-head lines that disk i's deferred crossing will read: its old cell's (the
+    unlink walks the list from there) and the strip of cells newly adjacent beyond its new cell
+    (a column's three heads are contiguous, a row's are ny apart)."""
+    s = G[i * NG + SIDE]
+    ny = Q[Q_NY + s]
+    c = G[i * NG + CELL]
+    dirn = bl[i * NB + BD]
+    step = (1 - 2 * (dirn & 1)) * (ny if dirn < 2 else 1)
+    c3 = c + 2 * step  # the middle cell of the strip
+    off = 1 if dirn < 2 else ny
+    last = head.shape[1] - 1
+    hs = head[s]
+    prefetch(hs, c)
+    prefetch(hs, min(max(c3 - off, 0), last))
+    prefetch(hs, min(max(c3 + off, 0), last))
+    if dirn >= 2:
+        prefetch(hs, min(max(c3, 0), last))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _prefetch_crossing_disks(i, D, G, bl, head, Q):
+    """Request the rows of the first disks of the strip's cells of disk i's crossing (their
+    heads requested before, _prefetch_crossing)."""
+    s = G[i * NG + SIDE]
+    ny = Q[Q_NY + s]
+    c = G[i * NG + CELL]
+    dirn = bl[i * NB + BD]
+    step = (1 - 2 * (dirn & 1)) * (ny if dirn < 2 else 1)
+    c3 = c + 2 * step
+    off = 1 if dirn < 2 else ny
+    last = head.shape[1] - 1
+    for k in range(-1, 2):
+        prefetch(D, max(head[s, min(max(c3 + k * off, 0), last)], 0) * ND)
+
+
 @njit(**NO_NRT)
 def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     """Run the deferred crossings of the next non-empty tick (I_KNEXT, at time S_TBUCKET) and
@@ -945,13 +983,39 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     I[I_KCUR] = k + 1
     I[I_KNEXT] = K_NONE
     S[S_TBUCKET] = INF
+    # A three-stage pipeline of requests over the bucket's list, whose disks lie anywhere in the
+    # box (at large N every row is a miss): while one disk crosses, the rows and bucket links of
+    # the disk three ahead, the cell heads of the one two ahead (its rows requested one disk
+    # ago) and the first disks of the next one's strip (its heads requested one disk ago) are on
+    # their way. Dilute, N = 2e5: +25-45 % (paired); N = 1e4, rows in L3: +0-2 %. Reading the
+    # list ahead is safe: crossing disk i changes no other disk's bucket link in this list (i
+    # goes to a later tick's bucket, whose slot is not this one).
+    nxt = bl[i * NB + BN] if i >= 0 else -1
+    nxt2 = bl[nxt * NB + BN] if nxt >= 0 else -1
+    if nxt2 >= 0:
+        prefetch(D, nxt2 * ND)
+        prefetch(G, nxt2 * NG)
+        prefetch(bl, nxt2 * NB)
+    if nxt >= 0:
+        prefetch(D, nxt * ND)
+        prefetch(G, nxt * NG)
+        _prefetch_crossing(nxt, G, bl, head, Q)
+    if i >= 0:
+        _prefetch_crossing(i, G, bl, head, Q)
     while i >= 0:
-        nxt = bl[i * NB + BN]
-        # the next disk's rows arrive while this one is handled
-        prefetch(D, max(nxt, 0) * ND)
-        prefetch(G, max(nxt, 0) * NG)
+        nxt3 = bl[nxt2 * NB + BN] if nxt2 >= 0 else -1
+        if nxt3 >= 0:
+            prefetch(D, nxt3 * ND)
+            prefetch(G, nxt3 * NG)
+            prefetch(bl, nxt3 * NB)
+        if nxt2 >= 0:
+            _prefetch_crossing(nxt2, G, bl, head, Q)
+        if nxt >= 0:
+            _prefetch_crossing_disks(nxt, D, G, bl, head, Q)
         _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I)
         i = nxt
+        nxt = nxt2
+        nxt2 = nxt3
     # the first non-empty tick from here: a crossing run now may have filled a later one (and
     # set I_KNEXT to it), but one filled before may come first
     for kk in range(I[I_KCUR], min(I[I_KCUR] + bh.shape[0], I[I_KNEXT])):

@@ -161,7 +161,7 @@ def test_kernel_records_the_sources_it_inlines():
 def test_prefetch_intrinsic_emits_llvm_prefetch_and_changes_nothing():
     from numba import njit
 
-    from piston_cli.md.prefetch import prefetch
+    from piston_cli.md.intrinsics import prefetch
 
     @njit(cache=False, _nrt=False)
     def gather(A, idx):
@@ -176,6 +176,47 @@ def test_prefetch_intrinsic_emits_llvm_prefetch_and_changes_nothing():
     idx = rng.integers(0, A.size, 300)
     assert gather(A, idx) == pytest.approx(A[idx].sum(), rel=1e-12)
     assert "@llvm.prefetch" in gather.inspect_llvm(gather.signatures[0])
+
+
+def test_unsigned_index_reads_and_writes_the_same_elements_without_wrap_around():
+    """A[ux(k)] is A[k] for k >= 0, for int64 and int32 indices, read and written, in 1-d and
+    2-d arrays; and its code has no wrap-around of a negative index (the reason it exists),
+    which the same function with plain indices has."""
+    from numba import njit
+
+    from piston_cli.md.intrinsics import ux
+
+    @njit(cache=False, _nrt=False)
+    def plain(A, B, idx):
+        s = 0.0
+        for k in range(idx.shape[0]):
+            A[idx[k]] += 1.0
+            s += A[idx[k]] * B[1, idx[k]]
+        return s
+
+    @njit(cache=False, _nrt=False)
+    def unsigned(A, B, idx):
+        s = 0.0
+        for k in range(idx.shape[0]):
+            A[ux(idx[k])] += 1.0
+            s += A[ux(idx[k])] * B[ux(1), ux(idx[k])]
+        return s
+
+    rng = np.random.default_rng(2)
+    A = rng.random(1000)
+    B = rng.random((2, 1000))
+    for dtype in (np.int64, np.int32):
+        idx = rng.integers(0, A.size, 300).astype(dtype)
+        A1, A2 = A.copy(), A.copy()
+        assert unsigned(A2, B, idx) == plain(A1, B, idx)
+        assert np.array_equal(A1, A2) and not np.array_equal(A1, A)
+
+    def wraps(f):
+        # numba's wrap-around of a signed index: a compare of the index with zero and a select
+        ir = f.inspect_llvm(f.signatures[0])
+        return "icmp slt i64" in ir and " select " in ir
+
+    assert wraps(plain) and not wraps(unsigned)
 
 
 def test_lookahead_prefetch_leaves_the_trajectory_unchanged():

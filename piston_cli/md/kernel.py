@@ -38,10 +38,14 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
 * ``error_model="numpy"``: a float division by zero gives inf (the contact-time formulas rely on
   IEEE semantics) instead of a Python exception check on every division; ``_nrt=False`` (NO_NRT)
   for the kernels that do not allocate: no reference counting in the loop.
-* Software prefetch (prefetch.py) of the likely next event's rows and of the cells a full scan
+* Software prefetch (intrinsics.py) of the likely next event's rows and of the cells a full scan
   is about to walk; above LOOKAHEAD_N disks (Q_LOOKAHEAD) a three-stage pipeline of requests
   over the next three events instead; the deferred crossings of a tick (run_tick) run under a
   three-stage pipeline of their own over the tick's list of disks.
+* Every array index that is a variable is written ``A[ux(k)]`` (intrinsics.py): an unsigned
+  index, which numba does not wrap around (the wrap-around of a signed index adds three
+  instructions to each access: 6-7 % of the dense loop). Such an index must be >= 0, which the
+  loop's indices are by construction (-1 sentinels are tested before any access).
 
 Units: lengths in sigma, masses in m, k_B = 1.
 """
@@ -54,7 +58,7 @@ import types
 import numpy as np
 from numba import njit
 
-from piston_cli.md.prefetch import prefetch
+from piston_cli.md.intrinsics import prefetch, ux
 from piston_cli.md.queue import (queue_build, queue_next_two, queue_prefetch_block,
                                  queue_runner_up, queue_top, queue_update)
 from piston_cli.md.rules import disk_disk, disk_disk_loss, disk_piston, gap_time, pair_time_below
@@ -75,8 +79,8 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 #: old loop and crashed). Their hashes are recorded here, so changing them changes this file
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
-    "prefetch.py": "b5bd00c55ee8e185",
-    "queue.py": "0f3503fb3c7da514",
+    "intrinsics.py": "f9dc50844b4f6141",
+    "queue.py": "a1fe06d612460c53",
     "rules.py": "e0c993b8f885916f",
 }
 
@@ -171,26 +175,26 @@ def _cell_index(x, y, s, P, Q):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _cell_insert(i, c, DI, G, head):
-    s = G[i * NG + SIDE]
-    DI[i * ND + LNK] = head[s, c]
-    head[s, c] = i
-    G[i * NG + CELL] = c
+    s = G[ux(i * NG + SIDE)]
+    DI[ux(i * ND + LNK)] = head[ux(s), ux(c)]
+    head[ux(s), ux(c)] = i
+    G[ux(i * NG + CELL)] = c
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _cell_remove(i, DI, G, head):
     # singly linked: walk the (short, ~1 disk) list to i's predecessor
-    s = G[i * NG + SIDE]
-    c = G[i * NG + CELL]
-    j = head[s, c]
-    n = DI[i * ND + LNK]
+    s = G[ux(i * NG + SIDE)]
+    c = G[ux(i * NG + CELL)]
+    j = head[ux(s), ux(c)]
+    n = DI[ux(i * ND + LNK)]
     if j == i:
-        head[s, c] = n
+        head[ux(s), ux(c)] = n
         return
     while j >= 0:
-        k = DI[j * ND + LNK]
+        k = DI[ux(j * ND + LNK)]
         if k == i:
-            DI[j * ND + LNK] = n
+            DI[ux(j * ND + LNK)] = n
             return
         j = k
 
@@ -198,10 +202,10 @@ def _cell_remove(i, DI, G, head):
 # ============================================================================ predictions
 @njit(cache=True, inline="always", error_model="numpy")
 def _advance(i, t, D):
-    dt = t - D[i * ND + TL]
-    D[i * ND + RX] += D[i * ND + VX] * dt
-    D[i * ND + RY] += D[i * ND + VY] * dt
-    D[i * ND + TL] = t
+    dt = t - D[ux(i * ND + TL)]
+    D[ux(i * ND + RX)] += D[ux(i * ND + VX)] * dt
+    D[ux(i * ND + RY)] += D[ux(i * ND + VY)] * dt
+    D[ux(i * ND + TL)] = t
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -210,14 +214,14 @@ def _scan_cell(i, j, t, x, y, u, w, sigma2, best, bj, D, DI):
     while j >= 0:
         # no test j != i: disk i itself (at its own time t) has dx = dy = 0, hence b = 0, and
         # pair_time_below never accepts b = 0; the test would cost a mispredicted branch per scan
-        dtj = t - D[j * ND + TL]
-        dx = x - (D[j * ND + RX] + D[j * ND + VX] * dtj)
-        dy = y - (D[j * ND + RY] + D[j * ND + VY] * dtj)
-        tt = pair_time_below(dx, dy, u - D[j * ND + VX], w - D[j * ND + VY], sigma2, best)
+        dtj = t - D[ux(j * ND + TL)]
+        dx = x - (D[ux(j * ND + RX)] + D[ux(j * ND + VX)] * dtj)
+        dy = y - (D[ux(j * ND + RY)] + D[ux(j * ND + VY)] * dtj)
+        tt = pair_time_below(dx, dy, u - D[ux(j * ND + VX)], w - D[ux(j * ND + VY)], sigma2, best)
         if tt < best:
             best = tt
             bj = j
-        j = DI[j * ND + LNK]
+        j = DI[ux(j * ND + LNK)]
     return best, bj
 
 
@@ -248,8 +252,8 @@ def _scan_strip(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, bj, 
         iy1 = iy0 + 1
     for ix in range(max(ix0, 0), min(ix1, nx)):
         for iy in range(max(iy0, 0), min(iy1, ny)):
-            best, bj, bc = _scan_cell_counted(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
-                                              best, bj, bc, D, DI)
+            best, bj, bc = _scan_cell_counted(i, head[ux(side), ux(ix * ny + iy)], t, x, y, u, w,
+                                              sigma2, best, bj, bc, D, DI)
     return best, bj, bc
 
 
@@ -269,8 +273,8 @@ def _scan_strip_sel(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, 
         ix = ix0 + k * dxk
         iy = iy0 + k * dyk
         if ix >= 0 and ix < nx and iy >= 0 and iy < ny:
-            best, bj, bc = _scan_cell_counted(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
-                                              best, bj, bc, D, DI)
+            best, bj, bc = _scan_cell_counted(i, head[ux(side), ux(ix * ny + iy)], t, x, y, u, w,
+                                              sigma2, best, bj, bc, D, DI)
     return best, bj, bc
 
 
@@ -278,12 +282,13 @@ def _scan_strip_sel(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, 
 def _disk_state(i, D, G, P, Q):
     """Disk i's side, its grid (nx, ny cells of wx x wy), position, velocity and cell (column,
     row): what a prediction starts from."""
-    side = G[i * NG + SIDE]
-    ny = Q[Q_NY + side]
-    c = G[i * NG + CELL]
+    side = G[ux(i * NG + SIDE)]
+    ny = Q[ux(Q_NY + side)]
+    c = G[ux(i * NG + CELL)]
     cx = c // ny
-    return (side, Q[Q_NX + side], ny, P[P_WX + side], P[P_WY + side], D[i * ND + RX],
-            D[i * ND + RY], D[i * ND + VX], D[i * ND + VY], cx, c - cx * ny)
+    return (side, Q[ux(Q_NX + side)], ny, P[ux(P_WX + side)], P[ux(P_WY + side)],
+            D[ux(i * ND + RX)], D[ux(i * ND + RY)], D[ux(i * ND + VX)], D[ux(i * ND + VY)], cx,
+            c - cx * ny)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -345,15 +350,15 @@ def _crossing_time_inv(k, n, width, pos, vel, ivel):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _bucket_unlink(i, bl, bh):
-    n = bl[i * NB + BN]
-    p = bl[i * NB + BP]
+    n = bl[ux(i * NB + BN)]
+    p = bl[ux(i * NB + BP)]
     if p >= 0:
-        bl[p * NB + BN] = n
+        bl[ux(p * NB + BN)] = n
     else:
-        bh[bl[i * NB + BK] & (bh.shape[0] - 1)] = n
+        bh[ux(bl[ux(i * NB + BK)] & (bh.shape[0] - 1))] = n
     if n >= 0:
-        bl[n * NB + BP] = p
-    bl[i * NB + BK] = -1
+        bl[ux(n * NB + BP)] = p
+    bl[ux(i * NB + BK)] = -1
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -376,14 +381,14 @@ def _bucket_try(i, t, tc, dirc, tl, bl, bh, P, S, I):
     if not tk <= t + tl:
         return False
     slot = k & (bh.shape[0] - 1)
-    f = bh[slot]
-    bl[i * NB + BN] = f
-    bl[i * NB + BP] = -1
+    f = bh[ux(slot)]
+    bl[ux(i * NB + BN)] = f
+    bl[ux(i * NB + BP)] = -1
     if f >= 0:
-        bl[f * NB + BP] = i
-    bh[slot] = i
-    bl[i * NB + BK] = k
-    bl[i * NB + BD] = dirc
+        bl[ux(f * NB + BP)] = i
+    bh[ux(slot)] = i
+    bl[ux(i * NB + BK)] = k
+    bl[ux(i * NB + BD)] = dirc
     if k < I[I_KNEXT]:
         I[I_KNEXT] = k
         S[S_TBUCKET] = tk
@@ -396,11 +401,11 @@ def _defer_schedule(i, t, tc, dirc, tcx, tcy, u, w, side, bl, bh, P, S, I):
     defer its new one (tc after t, in direction dirc; inf: none comes first) if it qualifies.
     Returns whether it did. Called, not inlined: inlined, it added ~3 s to the event loop's
     compile time."""
-    if bl[i * NB + BK] >= 0:
+    if bl[ux(i * NB + BK)] >= 0:
         _bucket_unlink(i, bl, bh)
     if tc < INF:
         # before the disk is more than the tolerance outside its cell on either axis
-        tl = min(tcx + P[P_DX + side] / abs(u), tcy + P[P_DY + side] / abs(w))
+        tl = min(tcx + P[ux(P_DX + side)] / abs(u), tcy + P[ux(P_DY + side)] / abs(w))
         return _bucket_try(i, t, tc, dirc, tl, bl, bh, P, S, I)
     return False
 
@@ -426,9 +431,9 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetch
     if scan >= 0:
         # the cached best candidate stands for the whole old neighbourhood only while its partner
         # is unchanged; otherwise the runner-up candidates are unknown: scan everything
-        bj = G[i * NG + CP]
-        if bj < 0 or D[bj * ND + CNT] != G[i * NG + CC]:
-            if not (bj < 0 and GF[i * NG + CT] == INF):
+        bj = G[ux(i * NG + CP)]
+        if bj < 0 or D[ux(bj * ND + CNT)] != G[ux(i * NG + CC)]:
+            if not (bj < 0 and GF[ux(i * NG + CT)] == INF):
                 scan = -1
     if scan < 0:
         best = INF
@@ -438,27 +443,27 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetch
         if not prefetched:
             for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
                 for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                    prefetch(D, max(head[side, ix * ny + iy], 0) * ND)
+                    prefetch(D, max(head[ux(side), ux(ix * ny + iy)], 0) * ND)
         for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
             for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                best, bj = _scan_cell(i, head[side, ix * ny + iy], t, x, y, u, w, sigma2,
+                best, bj = _scan_cell(i, head[ux(side), ux(ix * ny + iy)], t, x, y, u, w, sigma2,
                                       best, bj, D, DI)
         bt = t + best
-        bc = int(D[bj * ND + CNT]) if bj >= 0 else 0
+        bc = int(D[ux(bj * ND + CNT)]) if bj >= 0 else 0
     else:
-        bj = G[i * NG + CP]
-        bc = G[i * NG + CC]
-        best = GF[i * NG + CT] - t if bj >= 0 else INF
+        bj = G[ux(i * NG + CP)]
+        bc = G[ux(i * NG + CC)]
+        best = GF[ux(i * NG + CT)] - t if bj >= 0 else INF
         best, bj, bc = _scan_strip(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best,
                                    bj, bc, D, DI, head)
         bt = t + best
     if bj >= 0:
-        GF[i * NG + CT] = bt
-        G[i * NG + CP] = bj
-        G[i * NG + CC] = bc
+        GF[ux(i * NG + CT)] = bt
+        G[ux(i * NG + CP)] = bj
+        G[ux(i * NG + CC)] = bc
     else:
-        GF[i * NG + CT] = INF
-        G[i * NG + CP] = -1
+        GF[ux(i * NG + CT)] = INF
+        G[ux(i * NG + CP)] = -1
         bt = INF
     tbest = bt - t
     typ = EV_DISK if bj >= 0 else EV_NONE
@@ -490,7 +495,7 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetch
     tcx = _crossing_time(cx, nx, wx, x, u)
     tcy = _crossing_time(cy, ny, wy, y, w)
     tc, dirc = _first_crossing(tcx, tcy, tbest, up, vp)
-    if P[P_DX + side] > 0.0:
+    if P[ux(P_DX + side)] > 0.0:
         # deferred crossings on this side: the old one is void, the new one may go to a tick
         # before the disk is more than the tolerance outside its cell on either axis
         if _defer_schedule(i, t, tc, dirc, tcx, tcy, u, w, side, bl, bh, P, S, I):
@@ -501,13 +506,13 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetch
         part = dirc
 
     if typ == EV_DISK:
-        et[i] = bt
-        EI[i * NG + EPART] = bj
-        EI[i * NG + ECNT] = bc
+        et[ux(i)] = bt
+        EI[ux(i * NG + EPART)] = bj
+        EI[ux(i * NG + ECNT)] = bc
     else:
-        et[i] = t + tbest if typ != EV_NONE else INF
-        EI[i * NG + EPART] = part
-    EI[i * NG + ETYPE] = typ
+        et[ux(i)] = t + tbest if typ != EV_NONE else INF
+        EI[ux(i * NG + EPART)] = part
+    EI[ux(i * NG + ETYPE)] = typ
 
 
 # ============================================================================ piston
@@ -531,10 +536,10 @@ def _advance_piston(t, S, P):
 def _contact_time(i, t, X, V, D, G, P):
     """Time from t until disk i touches the piston (at X, V at time t); inf if never."""
     h = 0.5 * P[P_SIGMA]
-    xi = D[i * ND + RX] + D[i * ND + VX] * (t - D[i * ND + TL])
-    if G[i * NG + SIDE] == 0:
-        return gap_time(X - xi - h, V - D[i * ND + VX], P[P_ACC])
-    return gap_time(xi - X - h, D[i * ND + VX] - V, -P[P_ACC])
+    xi = D[ux(i * ND + RX)] + D[ux(i * ND + VX)] * (t - D[ux(i * ND + TL)])
+    if G[ux(i * NG + SIDE)] == 0:
+        return gap_time(X - xi - h, V - D[ux(i * ND + VX)], P[P_ACC])
+    return gap_time(xi - X - h, D[ux(i * ND + VX)] - V, -P[P_ACC])
 
 
 @njit(**NO_NRT)
@@ -580,29 +585,29 @@ def piston_full(t, D, DI, G, et, EI, head, P, Q, S, I):
         best = tt
         typ = EV_PWALL
     for s in range(2):
-        ny = Q[Q_NY + s]
-        for c in range(I[I_ZC0 + s] * ny, (I[I_ZC1 + s] + 1) * ny):
-            i = head[s, c]
+        ny = Q[ux(Q_NY + s)]
+        for c in range(I[ux(I_ZC0 + s)] * ny, (I[ux(I_ZC1 + s)] + 1) * ny):
+            i = head[ux(s), ux(c)]
             while i >= 0:
                 tt = _contact_time(i, t, X, V, D, G, P)
                 if tt < best:
                     best = tt
                     typ = EV_PDISK
                     part = i
-                i = DI[i * ND + LNK]
+                i = DI[ux(i * ND + LNK)]
     et[N] = t + best
     EI[N * NG + ETYPE] = typ
     EI[N * NG + EPART] = part
-    EI[N * NG + ECNT] = int(D[part * ND + CNT]) if part >= 0 else 0
+    EI[N * NG + ECNT] = int(D[ux(part * ND + CNT)]) if part >= 0 else 0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _piston_check(i, t, D, G, et, EI, P, Q, S, I):
     """After disk i changed (at time t): make it the piston's event if it hits first (the
     caller restores the queue for particle N). Returns True if the piston's event changed."""
-    s = G[i * NG + SIDE]
-    cx = G[i * NG + CELL] // Q[Q_NY + s]
-    if cx < I[I_ZC0 + s] or cx > I[I_ZC1 + s]:
+    s = G[ux(i * NG + SIDE)]
+    cx = G[ux(i * NG + CELL)] // Q[ux(Q_NY + s)]
+    if cx < I[ux(I_ZC0 + s)] or cx > I[ux(I_ZC1 + s)]:
         return False
     X, V = _piston_at(t, S, P)
     tt = t + _contact_time(i, t, X, V, D, G, P)
@@ -611,7 +616,7 @@ def _piston_check(i, t, D, G, et, EI, P, Q, S, I):
         et[N] = tt
         EI[N * NG + ETYPE] = EV_PDISK
         EI[N * NG + EPART] = i
-        EI[N * NG + ECNT] = int(D[i * ND + CNT])
+        EI[N * NG + ECNT] = int(D[ux(i * ND + CNT)])
         return True
     return False
 
@@ -756,12 +761,14 @@ def _stop_check(S, P, Q, I):
 # ============================================================================ events
 @njit(cache=True, inline="always", error_model="numpy")
 def _ke(i, D, m):
-    return 0.5 * m * (D[i * ND + VX] * D[i * ND + VX] + D[i * ND + VY] * D[i * ND + VY])
+    u = D[ux(i * ND + VX)]
+    w = D[ux(i * ND + VY)]
+    return 0.5 * m * (u * u + w * w)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _add_ke(i, de, G, S):
-    if G[i * NG + SIDE] == 0:
+    if G[ux(i * NG + SIDE)] == 0:
         S[S_KE1] += de
     else:
         S[S_KE2] += de
@@ -772,21 +779,22 @@ def _collide_disks(i, j, t, D, G, P, Q, S, I):
     """Disk-disk collision of i and j, both at time t (TC model: elastic if either collided less
     than tc ago)."""
     m = P[P_M]
-    dx = D[i * ND + RX] - D[j * ND + RX]
-    dy = D[i * ND + RY] - D[j * ND + RY]
+    dx = D[ux(i * ND + RX)] - D[ux(j * ND + RX)]
+    dy = D[ux(i * ND + RY)] - D[ux(j * ND + RY)]
     r = math.sqrt(dx * dx + dy * dy)
     nx = dx / r
     ny = dy / r
     tc = P[P_TC]
-    elastic = (t - D[i * ND + TLAST] < tc) or (t - D[j * ND + TLAST] < tc)
+    elastic = (t - D[ux(i * ND + TLAST)] < tc) or (t - D[ux(j * ND + TLAST)] < tc)
     alpha = 1.0 if elastic else P[P_ALPHA]
     ei = _ke(i, D, m)
     ej = _ke(j, D, m)
-    a, b, c, d, gn = disk_disk(D[i * ND + VX], D[i * ND + VY], D[j * ND + VX], D[j * ND + VY], nx, ny, alpha)
-    D[i * ND + VX] = a
-    D[i * ND + VY] = b
-    D[j * ND + VX] = c
-    D[j * ND + VY] = d
+    a, b, c, d, gn = disk_disk(D[ux(i * ND + VX)], D[ux(i * ND + VY)], D[ux(j * ND + VX)],
+                               D[ux(j * ND + VY)], nx, ny, alpha)
+    D[ux(i * ND + VX)] = a
+    D[ux(i * ND + VY)] = b
+    D[ux(j * ND + VX)] = c
+    D[ux(j * ND + VY)] = d
     _add_ke(i, _ke(i, D, m) - ei, G, S)
     _add_ke(j, _ke(j, D, m) - ej, G, S)
     if elastic:
@@ -795,49 +803,49 @@ def _collide_disks(i, j, t, D, G, P, Q, S, I):
     else:
         S[S_EDISS] += disk_disk_loss(gn, alpha, m)
     I[I_COLL] += 1
-    D[i * ND + CNT] += 1.0
-    D[j * ND + CNT] += 1.0
-    D[i * ND + TLAST] = t
-    D[j * ND + TLAST] = t
+    D[ux(i * ND + CNT)] += 1.0
+    D[ux(j * ND + CNT)] += 1.0
+    D[ux(i * ND + TLAST)] = t
+    D[ux(j * ND + TLAST)] = t
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _hit_piston(i, t, D, G, P, Q, S, I):
     """Disk i hits the moving piston at time t (piston advanced to t)."""
     m = P[P_M]
-    u = D[i * ND + VX]
+    u = D[ux(i * ND + VX)]
     e0 = _ke(i, D, m)
     u2, V2 = disk_piston(u, S[S_V], m, P[P_MP])
-    D[i * ND + VX] = u2
+    D[ux(i * ND + VX)] = u2
     S[S_V] = V2
     _add_ke(i, _ke(i, D, m) - e0, G, S)
-    if G[i * NG + SIDE] == 0:
+    if G[ux(i * NG + SIDE)] == 0:
         S[S_IMP1] += m * (u - u2)
     else:
         S[S_IMP2] -= m * (u - u2)
     I[I_PCOLL] += 1
-    D[i * ND + CNT] += 1.0
+    D[ux(i * ND + CNT)] += 1.0
     I[I_PCNT] += 1
-    D[i * ND + TLAST] = t
+    D[ux(i * ND + TLAST)] = t
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _hit_wall(i, typ, t, D, G, P, I):
     """Disk i hits a box wall or the fixed piston at time t."""
     if typ == EV_WALLX:
-        D[i * ND + VX] = -D[i * ND + VX]
+        D[ux(i * ND + VX)] = -D[ux(i * ND + VX)]
         I[I_WCOLL] += 1
     elif typ == EV_WALLY:
-        D[i * ND + VY] = -D[i * ND + VY]
+        D[ux(i * ND + VY)] = -D[ux(i * ND + VY)]
         I[I_WCOLL] += 1
-    D[i * ND + CNT] += 1.0
-    D[i * ND + TLAST] = t
+    D[ux(i * ND + CNT)] += 1.0
+    D[ux(i * ND + TLAST)] = t
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _cross_cell(i, DI, G, EI, head, Q, I):
     """Disk i crosses into the neighbouring cell in direction EI[i * NG + EPART]; returns it."""
-    dirn = EI[i * NG + EPART]
+    dirn = EI[ux(i * NG + EPART)]
     _move_cell(i, dirn, DI, G, head, Q, I)
     return dirn
 
@@ -846,8 +854,8 @@ def _cross_cell(i, DI, G, EI, head, Q, I):
 def _move_cell(i, dirn, DI, G, head, Q, I):
     """Move disk i to the neighbouring cell in direction dirn (0: +x, 1: -x, 2: +y, 3: -y)."""
     I[I_NCROSS] += 1
-    c = G[i * NG + CELL]
-    ny = Q[Q_NY + G[i * NG + SIDE]]
+    c = G[ux(i * NG + CELL)]
+    ny = Q[ux(Q_NY + G[ux(i * NG + SIDE)])]
     if dirn == 0:
         c2 = c + ny
     elif dirn == 1:
@@ -865,8 +873,8 @@ def _move_cell_sel(i, dirn, DI, G, head, Q, I):
     """_move_cell without a branch on the direction (the deferred crossings' version, see
     _scan_strip_sel)."""
     I[I_NCROSS] += 1
-    c = G[i * NG + CELL]
-    ny = Q[Q_NY + G[i * NG + SIDE]]
+    c = G[ux(i * NG + CELL)]
+    ny = Q[ux(Q_NY + G[ux(i * NG + SIDE)])]
     c2 = c + (1 - 2 * (dirn & 1)) * (ny if dirn < 2 else 1)
     _cell_remove(i, DI, G, head)
     _cell_insert(i, c2, DI, G, head)
@@ -879,8 +887,8 @@ def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S,
     change its event (and the queue) only if that found an earlier collision or if its next
     crossing cannot be deferred too. The caller unlinked it from its bucket."""
     _advance(i, tp, D)
-    dirn = bl[i * NB + BD]
-    bl[i * NB + BK] = -1
+    dirn = bl[ux(i * NB + BD)]
+    bl[ux(i * NB + BK)] = -1
     _move_cell_sel(i, dirn, DI, G, head, Q, I)
     I[I_NDEFER] += 1
     # The cached candidate is not checked for staleness (unlike predict's partial scan): if its
@@ -889,23 +897,23 @@ def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S,
     # scratch; every other pair of its old neighbourhood collides no earlier than the cached
     # time, or is in the event of the other disk, which re-predicted since. So the strip is
     # scanned against the cached time either way, and the partner's row is not read here.
-    bj = G[i * NG + CP]
+    bj = G[ux(i * NG + CP)]
     side, nx, ny, wx, wy, x, y, u, w, cx, cy = _disk_state(i, D, G, P, Q)
     sigma = P[P_SIGMA]
-    bc = G[i * NG + CC]
-    best0 = GF[i * NG + CT] - tp if bj >= 0 else INF
+    bc = G[ux(i * NG + CC)]
+    best0 = GF[ux(i * NG + CT)] - tp if bj >= 0 else INF
     best, bj2, bc = _scan_strip_sel(i, dirn, cx, cy, nx, ny, side, tp, x, y, u, w, sigma * sigma,
                                 best0, bj, bc, D, DI, head)
     changed = False
     if bj2 != bj or best != best0:
-        GF[i * NG + CT] = tp + best
-        G[i * NG + CP] = bj2
-        G[i * NG + CC] = bc
-        if tp + best < et[i]:
-            et[i] = tp + best
-            EI[i * NG + ETYPE] = EV_DISK
-            EI[i * NG + EPART] = bj2
-            EI[i * NG + ECNT] = bc
+        GF[ux(i * NG + CT)] = tp + best
+        G[ux(i * NG + CP)] = bj2
+        G[ux(i * NG + CC)] = bc
+        if tp + best < et[ux(i)]:
+            et[ux(i)] = tp + best
+            EI[ux(i * NG + ETYPE)] = EV_DISK
+            EI[ux(i * NG + EPART)] = bj2
+            EI[ux(i * NG + ECNT)] = bc
             changed = True
     # the next crossing, against the disk's event (a collision or a wall: never a crossing)
     # (times by reciprocals: a crossing time off by a rounding error changes nothing here)
@@ -913,18 +921,18 @@ def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S,
     iw = 1.0 / w
     tcx = _crossing_time_inv(cx, nx, wx, x, u, iu)
     tcy = _crossing_time_inv(cy, ny, wy, y, w, iw)
-    tc, dirc = _first_crossing(tcx, tcy, et[i] - tp, u > 0.0, w > 0.0)
-    tl = min(tcx + P[P_DX + side] * abs(iu), tcy + P[P_DY + side] * abs(iw))
+    tc, dirc = _first_crossing(tcx, tcy, et[ux(i)] - tp, u > 0.0, w > 0.0)
+    tl = min(tcx + P[ux(P_DX + side)] * abs(iu), tcy + P[ux(P_DY + side)] * abs(iw))
     if tc < INF and not _bucket_try(i, tp, tc, dirc, tl, bl, bh, P, S, I):
-        et[i] = tp + tc
-        EI[i * NG + ETYPE] = EV_CELL
-        EI[i * NG + EPART] = dirc
+        et[ux(i)] = tp + tc
+        EI[ux(i * NG + ETYPE)] = EV_CELL
+        EI[ux(i * NG + EPART)] = dirc
         changed = True
     if changed:
         _queue_update_call(i, et, hh, hb, bt)
     # the moving piston learns of a disk that entered its zone; the zone test is done here, so
     # that the call is made only for the few disks in the zone's columns
-    if Q[Q_FIXED] == 0 and cx >= I[I_ZC0 + side] and cx <= I[I_ZC1 + side]:
+    if Q[Q_FIXED] == 0 and cx >= I[ux(I_ZC0 + side)] and cx <= I[ux(I_ZC1 + side)]:
         if _piston_check_call(i, tp, D, G, et, EI, P, Q, S, I):
             _queue_update_call(Q[Q_N], et, hh, hb, bt)
 
@@ -934,15 +942,15 @@ def _prefetch_crossing(i, G, bl, head, Q):
     """Request the cell-head lines that disk i's deferred crossing will read: its old cell's (the
     unlink walks the list from there) and the strip of cells newly adjacent beyond its new cell
     (a column's three heads are contiguous, a row's are ny apart)."""
-    s = G[i * NG + SIDE]
-    ny = Q[Q_NY + s]
-    c = G[i * NG + CELL]
-    dirn = bl[i * NB + BD]
+    s = G[ux(i * NG + SIDE)]
+    ny = Q[ux(Q_NY + s)]
+    c = G[ux(i * NG + CELL)]
+    dirn = bl[ux(i * NB + BD)]
     step = (1 - 2 * (dirn & 1)) * (ny if dirn < 2 else 1)
     c3 = c + 2 * step  # the middle cell of the strip
     off = 1 if dirn < 2 else ny
     last = head.shape[1] - 1
-    hs = head[s]
+    hs = head[ux(s)]
     prefetch(hs, c)
     prefetch(hs, min(max(c3 - off, 0), last))
     prefetch(hs, min(max(c3 + off, 0), last))
@@ -954,16 +962,16 @@ def _prefetch_crossing(i, G, bl, head, Q):
 def _prefetch_crossing_disks(i, D, G, bl, head, Q):
     """Request the rows of the first disks of the strip's cells of disk i's crossing (their
     heads requested before, _prefetch_crossing)."""
-    s = G[i * NG + SIDE]
-    ny = Q[Q_NY + s]
-    c = G[i * NG + CELL]
-    dirn = bl[i * NB + BD]
+    s = G[ux(i * NG + SIDE)]
+    ny = Q[ux(Q_NY + s)]
+    c = G[ux(i * NG + CELL)]
+    dirn = bl[ux(i * NB + BD)]
     step = (1 - 2 * (dirn & 1)) * (ny if dirn < 2 else 1)
     c3 = c + 2 * step
     off = 1 if dirn < 2 else ny
     last = head.shape[1] - 1
     for k in range(-1, 2):
-        prefetch(D, max(head[s, min(max(c3 + k * off, 0), last)], 0) * ND)
+        prefetch(D, max(head[ux(s), ux(min(max(c3 + k * off, 0), last))], 0) * ND)
 
 
 @njit(**NO_NRT)
@@ -978,8 +986,8 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     tp = S[S_TBUCKET]
     S[S_T] = tp
     mask = bh.shape[0] - 1
-    i = bh[k & mask]
-    bh[k & mask] = -1
+    i = bh[ux(k & mask)]
+    bh[ux(k & mask)] = -1
     I[I_KCUR] = k + 1
     I[I_KNEXT] = K_NONE
     S[S_TBUCKET] = INF
@@ -990,8 +998,8 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     # their way. Dilute, N = 2e5: +25-45 % (paired); N = 1e4, rows in L3: +0-2 %. Reading the
     # list ahead is safe: crossing disk i changes no other disk's bucket link in this list (i
     # goes to a later tick's bucket, whose slot is not this one).
-    nxt = bl[i * NB + BN] if i >= 0 else -1
-    nxt2 = bl[nxt * NB + BN] if nxt >= 0 else -1
+    nxt = bl[ux(i * NB + BN)] if i >= 0 else -1
+    nxt2 = bl[ux(nxt * NB + BN)] if nxt >= 0 else -1
     if nxt2 >= 0:
         prefetch(D, nxt2 * ND)
         prefetch(G, nxt2 * NG)
@@ -1003,7 +1011,7 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     if i >= 0:
         _prefetch_crossing(i, G, bl, head, Q)
     while i >= 0:
-        nxt3 = bl[nxt2 * NB + BN] if nxt2 >= 0 else -1
+        nxt3 = bl[ux(nxt2 * NB + BN)] if nxt2 >= 0 else -1
         if nxt3 >= 0:
             prefetch(D, nxt3 * ND)
             prefetch(G, nxt3 * NG)
@@ -1019,7 +1027,7 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     # the first non-empty tick from here: a crossing run now may have filled a later one (and
     # set I_KNEXT to it), but one filled before may come first
     for kk in range(I[I_KCUR], min(I[I_KCUR] + bh.shape[0], I[I_KNEXT])):
-        if bh[kk & mask] >= 0:
+        if bh[ux(kk & mask)] >= 0:
             I[I_KNEXT] = kk
             S[S_TBUCKET] = kk * P[P_TAU]
             break
@@ -1031,10 +1039,10 @@ def _event_cell(i, G, EI, Q):
     """The cell whose 3 x 3 neighbourhood disk i's next event will scan: its own cell, or for a
     cell crossing the cell it crosses into (whose strip of new cells the partial scan reads; the
     old cell, whose list the move walks, is in that neighbourhood too)."""
-    c = G[i * NG + CELL]
-    if EI[i * NG + ETYPE] == EV_CELL:
-        d = EI[i * NG + EPART]
-        ny = Q[Q_NY + G[i * NG + SIDE]]
+    c = G[ux(i * NG + CELL)]
+    if EI[ux(i * NG + ETYPE)] == EV_CELL:
+        d = EI[ux(i * NG + EPART)]
+        ny = Q[ux(Q_NY + G[ux(i * NG + SIDE)])]
         c += (ny if d == 0 else -ny) if d < 2 else (1 if d == 2 else -1)
     return c
 
@@ -1045,25 +1053,25 @@ def _prefetch_heads(i, c, G, head, Q):
     ends of each column's three heads (12 bytes of int32, on two lines in 2 of 16 alignments;
     requesting both ends measured +2-7 % at N = 1e6 with int64 heads, three paired runs of
     three)."""
-    s = G[i * NG + SIDE]
-    ny = Q[Q_NY + s]
+    s = G[ux(i * NG + SIDE)]
+    ny = Q[ux(Q_NY + s)]
     last = head.shape[1] - 1
     for dc in range(-1, 2):
-        prefetch(head[s], min(max(c + dc * ny - 1, 0), last))
-        prefetch(head[s], min(max(c + dc * ny + 1, 0), last))
+        prefetch(head[ux(s)], min(max(c + dc * ny - 1, 0), last))
+        prefetch(head[ux(s)], min(max(c + dc * ny + 1, 0), last))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _prefetch_first_disks(i, c, D, G, head, Q):
     """Request the row of the first disk of each of the 9 cells around cell c of disk i's side
     (reads their heads)."""
-    s = G[i * NG + SIDE]
-    ny = Q[Q_NY + s]
+    s = G[ux(i * NG + SIDE)]
+    ny = Q[ux(Q_NY + s)]
     last = head.shape[1] - 1
     for dc in range(-1, 2):
         for dy in range(-1, 2):
             k = min(max(c + dc * ny + dy, 0), last)
-            prefetch(D, max(head[s, k], 0) * ND)
+            prefetch(D, max(head[ux(s), ux(k)], 0) * ND)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -1073,10 +1081,10 @@ def _prefetch_next_event(nt, N, D, G, EI, et, hh, head, Q):
     block."""
     if nt < N:
         _prefetch_first_disks(nt, _event_cell(nt, G, EI, Q), D, G, head, Q)
-        if EI[nt * NG + ETYPE] == EV_DISK:
-            pj = EI[nt * NG + EPART]
-            if D[pj * ND + CNT] == EI[nt * NG + ECNT]:
-                _prefetch_heads(pj, G[pj * NG + CELL], G, head, Q)
+        if EI[ux(nt * NG + ETYPE)] == EV_DISK:
+            pj = EI[ux(nt * NG + EPART)]
+            if D[ux(pj * ND + CNT)] == EI[ux(nt * NG + ECNT)]:
+                _prefetch_heads(pj, G[ux(pj * NG + CELL)], G, head, Q)
         queue_prefetch_block(nt, et, hh)
 
 
@@ -1118,15 +1126,15 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         tbase = S[S_TBASE]
         top, te = queue_top(hh, hb)
         if I[I_ISNAP] < nsnap:
-            tsn = snaps[I[I_ISNAP]] - tbase
-            if tsn <= te and (I[I_ISAMPLE] >= ntimes or tsn <= times[I[I_ISAMPLE]] - tbase):
+            tsn = snaps[ux(I[I_ISNAP])] - tbase
+            if tsn <= te and (I[I_ISAMPLE] >= ntimes or tsn <= times[ux(I[I_ISAMPLE])] - tbase):
                 return ST_SNAPSHOT
         if I[I_ISAMPLE] < ntimes:
-            ts = times[I[I_ISAMPLE]] - tbase
+            ts = times[ux(I[I_ISAMPLE])] - tbase
             if ts <= te:
                 if I[I_NBUF] >= nbufmax:
                     return ST_BUFFER
-                record_sample(times[I[I_ISAMPLE]], outt, out, outi, P, Q, S, I)
+                record_sample(times[ux(I[I_ISAMPLE])], outt, out, outi, P, Q, S, I)
                 I[I_ISAMPLE] += 1
                 if I[I_ISAMPLE] >= ntimes:
                     return ST_END
@@ -1166,7 +1174,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
             typ = EI[N * NG + ETYPE]
             if typ == EV_PDISK:
                 i = EI[N * NG + EPART]
-                if D[i * ND + CNT] == EI[N * NG + ECNT]:
+                if D[ux(i * ND + CNT)] == EI[N * NG + ECNT]:
                     _advance_piston(te, S, P)
                     _advance(i, te, D)
                     _hit_piston(i, te, D, G, P, Q, S, I)
@@ -1183,12 +1191,12 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                     _set_zone(S, P, Q, I)
         else:
             i = top
-            typ = EI[i * NG + ETYPE]
+            typ = EI[ux(i * NG + ETYPE)]
             _advance(i, te, D)
             p1 = i
             if typ == EV_DISK:
-                j = EI[i * NG + EPART]
-                if D[j * ND + CNT] != EI[i * NG + ECNT]:
+                j = EI[ux(i * NG + EPART)]
+                if D[ux(j * ND + CNT)] != EI[ux(i * NG + ECNT)]:
                     I[I_NSTALE] += 1
                 else:
                     _advance(j, te, D)
@@ -1197,15 +1205,15 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
             elif typ == EV_CELL:
                 scan1 = _cross_cell(i, DI, G, EI, head, Q, I)
             elif typ == EV_FPISTON:
-                u = D[i * ND + VX]
-                D[i * ND + VX] = -u
-                if G[i * NG + SIDE] == 0:
+                u = D[ux(i * ND + VX)]
+                D[ux(i * ND + VX)] = -u
+                if G[ux(i * NG + SIDE)] == 0:
                     S[S_IMP1] += 2.0 * P[P_M] * u
                 else:
                     S[S_IMP2] -= 2.0 * P[P_M] * u
                 I[I_PCOLL] += 1
-                D[i * ND + CNT] += 1.0
-                D[i * ND + TLAST] = te
+                D[ux(i * ND + CNT)] += 1.0
+                D[ux(i * ND + TLAST)] = te
             else:
                 _hit_wall(i, typ, te, D, G, P, I)
 
@@ -1216,7 +1224,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         #      no queue), and the second scan's loads no longer wait behind the first update's
         #      heap walk (N = 1e6 +3.2 %, N = 1e4 +3 % within the noise, four and five runs each).
         if lookahead and p2 >= 0:
-            _prefetch_first_disks(p2, G[p2 * NG + CELL], D, G, head, Q)
+            _prefetch_first_disks(p2, G[ux(p2 * NG + CELL)], D, G, head, Q)
         for k in range(2):
             idx = p1 if k == 0 else p2
             if idx < 0:
@@ -1262,8 +1270,8 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
             prefetch(D, max(min(r2, N - 1), 0) * ND)  # r2 = N is the piston: no D row
             prefetch(G, r2 * NG)
             if r1 < N:
-                if EI[r1 * NG + ETYPE] == EV_DISK:
-                    pj = EI[r1 * NG + EPART]
+                if EI[ux(r1 * NG + ETYPE)] == EV_DISK:
+                    pj = EI[ux(r1 * NG + EPART)]
                     prefetch(D, pj * ND)
                     prefetch(G, pj * NG)
                 _prefetch_heads(r1, _event_cell(r1, G, EI, Q), G, head, Q)

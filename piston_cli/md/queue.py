@@ -35,7 +35,7 @@ import math
 import numpy as np
 from numba import njit
 
-from piston_cli.md.prefetch import prefetch
+from piston_cli.md.intrinsics import prefetch, ux
 
 INF = math.inf
 
@@ -79,9 +79,9 @@ def allocate(n: int, aligned_zeros, bsh: int | None = None):
 def _heap_set(k, t, b, hh, hb):
     """Put (t, b) into heap slot k and record the slot of block b."""
     pk = 2 * (k + HOFF)
-    hh[pk] = t
-    hh[pk + 1] = b
-    hb[int(b), SLOT] = k
+    hh[ux(pk)] = t
+    hh[ux(pk + 1)] = b
+    hb[ux(int(b)), SLOT] = k
 
 
 @njit(**_OPTS, inline="always")
@@ -89,10 +89,10 @@ def _sift_up(k, t, b, hh, hb):
     while k > 0:
         p = (k - 1) >> HSH
         pp = 2 * (p + HOFF)
-        tp = hh[pp]
+        tp = hh[ux(pp)]
         if tp <= t:
             break
-        _heap_set(k, tp, hh[pp + 1], hh, hb)
+        _heap_set(k, tp, hh[ux(pp + 1)], hh, hb)
         k = p
     _heap_set(k, t, b, hh, hb)
 
@@ -105,22 +105,22 @@ def _sift_down(k, t, b, n, hh, hb):
             break
         pc = 2 * (c + HOFF)
         m = c
-        tm = hh[pc]
+        tm = hh[ux(pc)]
         if c + (HAR - 1) < n:
             for q in range(1, HAR):
-                tq = hh[pc + 2 * q]
+                tq = hh[ux(pc + 2 * q)]
                 if tq < tm:
                     m = c + q
                     tm = tq
         else:
             for c2 in range(c + 1, n):
-                t2 = hh[2 * (c2 + HOFF)]
+                t2 = hh[ux(2 * (c2 + HOFF))]
                 if t2 < tm:
                     m = c2
                     tm = t2
         if tm >= t:
             break
-        _heap_set(k, tm, hh[2 * (m + HOFF) + 1], hh, hb)
+        _heap_set(k, tm, hh[ux(2 * (m + HOFF) + 1)], hh, hb)
         k = m
     _heap_set(k, t, b, hh, hb)
 
@@ -128,9 +128,9 @@ def _sift_down(k, t, b, n, hh, hb):
 @njit(**_OPTS, inline="always")
 def _heap_key_changed(b, hh, hb, bt):
     """Restore the heap after bt[b] changed (either direction)."""
-    k = hb[b, SLOT]
-    t = bt[b]
-    if k > 0 and hh[2 * (((k - 1) >> HSH) + HOFF)] > t:
+    k = hb[ux(b), SLOT]
+    t = bt[ux(b)]
+    if k > 0 and hh[ux(2 * (((k - 1) >> HSH) + HOFF))] > t:
         _sift_up(k, t, b, hh, hb)
     else:
         _sift_down(k, t, b, hb.shape[0], hh, hb)
@@ -142,14 +142,14 @@ def _block_scan(b, bsh, et, hb, bt):
     """Recompute the minimum of block b (of 2**bsh particles) from et."""
     lo = b << bsh
     hi = min(lo + (1 << bsh), et.shape[0])
-    m = et[lo]
+    m = et[ux(lo)]
     a = lo
     for k in range(lo + 1, hi):
-        if et[k] < m:
-            m = et[k]
+        if et[ux(k)] < m:
+            m = et[ux(k)]
             a = k
-    bt[b] = m
-    hb[b, ARG] = a
+    bt[ux(b)] = m
+    hb[ux(b), ARG] = a
 
 
 @njit(**_OPTS, inline="always")
@@ -157,18 +157,18 @@ def queue_update(idx, et, hh, hb, bt):
     """Restore the queue after et[idx] changed (either direction)."""
     bsh = int(hh[BSH_AT])
     b = idx >> bsh
-    t = et[idx]
-    if t < bt[b]:
-        bt[b] = t
-        hb[b, ARG] = idx
-        _sift_up(hb[b, SLOT], t, b, hh, hb)
-    elif hb[b, ARG] == idx:
+    t = et[ux(idx)]
+    if t < bt[ux(b)]:
+        bt[ux(b)] = t
+        hb[ux(b), ARG] = idx
+        _sift_up(hb[ux(b), SLOT], t, b, hh, hb)
+    elif hb[ux(b), ARG] == idx:
         # the minimum's particle moved later: rescan. The new minimum is usually later too,
         # but can be earlier if another particle of the block changed and is not re-queued yet
         # (the loop lowers the piston's event while it re-queues a disk): either direction
-        t0 = bt[b]
+        t0 = bt[ux(b)]
         _block_scan(b, bsh, et, hb, bt)
-        if bt[b] != t0:
+        if bt[ux(b)] != t0:
             _heap_key_changed(b, hh, hb, bt)
 
 
@@ -187,14 +187,14 @@ def queue_prefetch_block(idx, et, hh):
 @njit(**_OPTS, inline="always")
 def queue_top(hh, hb):
     """(particle, time) of the earliest event."""
-    return hb[int(hh[2 * HOFF + 1]), ARG], hh[2 * HOFF]
+    return hb[ux(int(hh[2 * HOFF + 1])), ARG], hh[2 * HOFF]
 
 
 @njit(**_OPTS, inline="always")
 def _earliest_slot(lo, hi, m, tm, hh):
     """The earliest of heap slots lo..hi-1 and slot m (at time tm): (slot, time)."""
     for c in range(lo, hi):
-        tc = hh[2 * (c + HOFF)]
+        tc = hh[ux(2 * (c + HOFF))]
         if tc < tm:
             tm = tc
             m = c
@@ -207,7 +207,7 @@ def queue_runner_up(hh, hb):
     most often the event after the current one, so the loop can request its rows early.
     Returns the root block's particle when there is a single block."""
     m = _earliest_slot(1, min(HAR + 1, hb.shape[0]), 0, INF, hh)[0]
-    return hb[int(hh[2 * (m + HOFF) + 1]), ARG]
+    return hb[ux(int(hh[ux(2 * (m + HOFF) + 1)])), ARG]
 
 
 @njit(**_OPTS, inline="always")
@@ -223,7 +223,7 @@ def queue_next_two(hh, hb):
     m2 = 0
     t2 = INF
     for c in range(1, min(HAR + 1, n)):
-        tc = hh[2 * (c + HOFF)]
+        tc = hh[ux(2 * (c + HOFF))]
         if tc < t1:
             m2 = m1
             t2 = t1
@@ -234,7 +234,8 @@ def queue_next_two(hh, hb):
             t2 = tc
     c0 = (m1 << HSH) + 1
     m2 = _earliest_slot(c0, min(c0 + HAR, n), m2, t2, hh)[0]
-    return hb[int(hh[2 * (m1 + HOFF) + 1]), ARG], hb[int(hh[2 * (m2 + HOFF) + 1]), ARG]
+    return (hb[ux(int(hh[ux(2 * (m1 + HOFF) + 1)])), ARG],
+            hb[ux(int(hh[ux(2 * (m2 + HOFF) + 1)])), ARG])
 
 
 @njit(**_OPTS)
@@ -244,9 +245,9 @@ def queue_build(et, hh, hb, bt):
     bsh = int(hh[BSH_AT])
     for b in range(nb):
         _block_scan(b, bsh, et, hb, bt)
-        hh[2 * (b + HOFF)] = bt[b]
-        hh[2 * (b + HOFF) + 1] = b
-        hb[b, SLOT] = b
+        hh[ux(2 * (b + HOFF))] = bt[ux(b)]
+        hh[ux(2 * (b + HOFF) + 1)] = b
+        hb[ux(b), SLOT] = b
     for k in range((nb - 2) >> HSH, -1, -1):
         pk = 2 * (k + HOFF)
-        _sift_down(k, hh[pk], int(hh[pk + 1]), nb, hh, hb)
+        _sift_down(k, hh[ux(pk)], int(hh[ux(pk + 1)]), nb, hh, hb)

@@ -1,0 +1,70 @@
+"""Two numba intrinsics for the jitted event loop: a software prefetch and an unsigned index.
+
+``prefetch(A, k)`` (``llvm.prefetch``) asks for the cache line of ``A[k]`` (read, high
+locality). The event loop can guess the next event's particle before it needs its rows: the
+particle of the runner-up block of the queue (queue.queue_runner_up) is usually the next event,
+so its rows are requested while the current event is processed; a full neighbour scan requests
+the first disk of each of its 9 cells before it walks them. A prefetch has no effect on the
+results and cannot fault (a prefetch of a bad address is dropped by the CPU), but the callers
+keep the index inside the array anyway.
+
+``A[ux(k)]`` indexes A without numba's negative-index wrap-around. numba turns every array
+index of a signed type into ``k + (k < 0 ? len : 0)``: three more instructions per access,
+and the event loop makes some two hundred accesses per event. An unsigned index skips it, and
+``ux(k)`` is k retyped as uint64 (the same bits, no instruction). Only for an index known to be
+>= 0: a negative one would read outside the array. The kernels use it on every array index
+that is a variable (an index of constants only, ``S[S_T]``, folds at compile time). Measured:
+N = 1e4 dense +6.3 / +6.4 / +7.2 % (paired, same trajectories).
+
+This module is inlined into the cached kernels of kernel.py, whose cache does not see changes
+here: after editing it, update ``kernel.INLINED_SOURCES`` (tests/test_md_queue.py prints the
+new table).
+"""
+
+from __future__ import annotations
+
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic
+
+
+@intrinsic
+def prefetch(typingctx, arr, idx):
+    """Prefetch the cache line holding arr[idx] (arr a contiguous 1-d array)."""
+    if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.layout == "C"
+            and isinstance(idx, types.Integer)):
+        return None
+    sig = types.void(arr, idx)
+
+    def codegen(context, builder, signature, args):
+        aryty, idxty = signature.args
+        ary = context.make_array(aryty)(context, builder, args[0])
+        i = context.cast(builder, args[1], idxty, types.intp)
+        ptr = builder.gep(ary.data, [i])
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+        # llvmlite mangles the overloaded name for the pointer mode of its LLVM
+        # ("llvm.prefetch.p0" with opaque pointers, "llvm.prefetch.p0i8" with typed ones)
+        fn = builder.module.declare_intrinsic("llvm.prefetch", [i8p], fnty)
+        # read (0), high temporal locality (3), data cache (1)
+        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3),
+                          ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def ux(typingctx, k):
+    """The integer k as an unsigned array index: the same bits, typed uint64 (see the module
+    docstring). k must be >= 0."""
+    if not isinstance(k, types.Integer):
+        return None
+    sig = types.uint64(k)
+
+    def codegen(context, builder, signature, args):
+        # int32 and narrower are sign-extended to 64 bits first (the same value for k >= 0)
+        return context.cast(builder, args[0], signature.args[0], types.int64)
+
+    return sig, codegen

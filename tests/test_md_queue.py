@@ -21,14 +21,14 @@ def _check(et, hh, hb, bt):
     assert t == et.min()
     assert et[idx] == t
     # every block's minimum and the heap order
-    nb = hb.shape[0]
-    bsh = int(hh[Q.BSH_AT])
+    nb = Q.n_queue_blocks(hb)
+    bsh = Q.queue_block_shift(hh)
     for b in range(nb):
         lo, hi = b << bsh, min((b + 1) << bsh, et.size)
         assert bt[b] == et[lo:hi].min()
-        assert lo <= hb[b, Q.ARG] < hi and et[hb[b, Q.ARG]] == bt[b]
-        k = hb[b, Q.SLOT]
-        assert hh[2 * (k + Q.HOFF) + 1] == b and hh[2 * (k + Q.HOFF)] == bt[b]
+        assert lo <= hb[2 * b + Q.ARG] < hi and et[hb[2 * b + Q.ARG]] == bt[b]
+        k = hb[2 * b + Q.SLOT]
+        assert Q.slot_block(hh, k) == b and hh[2 * (k + Q.HOFF)] == bt[b]
         if k > 0:
             p = (k - 1) >> Q.HSH
             assert hh[2 * (p + Q.HOFF)] <= bt[b]
@@ -83,12 +83,12 @@ def test_runner_up_is_the_second_block_minimum():
     Q.queue_build(et, hh, hb, bt)
     for step in range(200):
         top, t = Q.queue_top(hh, hb)
-        b_top = top >> int(hh[Q.BSH_AT])
-        others = [b for b in range(hb.shape[0]) if b != b_top]
-        b2 = min(others, key=lambda b: (bt[b], hb[b, Q.SLOT]))
+        b_top = top >> Q.queue_block_shift(hh)
+        others = [b for b in range(Q.n_queue_blocks(hb)) if b != b_top]
+        b2 = min(others, key=lambda b: (bt[b], hb[2 * b + Q.SLOT]))
         r = Q.queue_runner_up(hh, hb)
-        b_r = r >> int(hh[Q.BSH_AT])
-        assert b_r != b_top and hb[b_r, Q.ARG] == r and bt[b_r] == bt[b2]
+        b_r = r >> Q.queue_block_shift(hh)
+        assert b_r != b_top and hb[2 * b_r + Q.ARG] == r and bt[b_r] == bt[b2]
         et[top] = t + rng.exponential()
         Q.queue_update(top, et, hh, hb, bt)
 
@@ -103,16 +103,16 @@ def test_next_two_are_the_second_and_third_block_minima(n):
     et = rng.exponential(size=n)
     hh, hb, bt = Q.allocate(n, _zeros)
     Q.queue_build(et, hh, hb, bt)
-    bsh = int(hh[Q.BSH_AT])
+    bsh = Q.queue_block_shift(hh)
     for step in range(300):
         top, t = Q.queue_top(hh, hb)
         order = np.argsort(bt, kind="stable")
         assert order[0] == top >> bsh
         r1, r2 = Q.queue_next_two(hh, hb)
         if order.size >= 3:
-            assert (r1, r2) == (hb[order[1], Q.ARG], hb[order[2], Q.ARG])
+            assert (r1, r2) == (hb[2 * order[1] + Q.ARG], hb[2 * order[2] + Q.ARG])
         elif order.size == 2:
-            assert r1 == hb[order[1], Q.ARG]
+            assert r1 == hb[2 * order[1] + Q.ARG]
         else:  # a single block: the root's particle
             assert r1 == r2 == top
         et[top] = t + rng.exponential()
@@ -131,7 +131,7 @@ def test_rescan_that_finds_a_lower_pending_time_moves_the_block_up():
     hh, hb, bt = Q.allocate(n, _zeros, 5)
     Q.queue_build(et, hh, hb, bt)
     b = 3
-    a = hb[b, Q.ARG]
+    a = hb[2 * b + Q.ARG]
     et[a + 1] = 0.5  # pending: not yet updated
     et[a] = 1e3
     Q.queue_update(a, et, hh, hb, bt)

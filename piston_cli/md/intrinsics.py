@@ -68,3 +68,30 @@ def ux(typingctx, k):
         return context.cast(builder, args[0], signature.args[0], types.int64)
 
     return sig, codegen
+
+
+@intrinsic
+def int_bits(typingctx, x):
+    """The int64 whose bits are those of the float64 x (no conversion: a reinterpretation)."""
+    if not isinstance(x, types.Float) or x.bitwidth != 64:
+        return None
+    sig = types.int64(x)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return sig, codegen
+
+
+@intrinsic
+def float_bits(typingctx, k):
+    """The float64 whose bits are those of the int64 k (the inverse of int_bits)."""
+    if not isinstance(k, types.Integer):
+        return None
+    sig = types.float64(k)
+
+    def codegen(context, builder, signature, args):
+        v = context.cast(builder, args[0], signature.args[0], types.int64)
+        return builder.bitcast(v, ir.DoubleType())
+
+    return sig, codegen

@@ -79,8 +79,8 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 #: old loop and crashed). Their hashes are recorded here, so changing them changes this file
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
-    "intrinsics.py": "f9dc50844b4f6141",
-    "queue.py": "a1fe06d612460c53",
+    "intrinsics.py": "b920a3271c1fef09",
+    "queue.py": "ce17287ca5af5626",
     "rules.py": "e0c993b8f885916f",
 }
 

@@ -5,9 +5,9 @@ levels deep:
 
 * the particles are split into blocks of ``B = 2**bsh`` consecutive indices (bsh from
   :func:`block_shift`, stored in ``hh[0]``); each block keeps its earliest time ``bt[b]`` and the
-  particle that has it ``hb[b, ARG]``;
+  particle that has it ``hb[2 b + ARG]``;
 * an indexed 8-ary min-heap orders the blocks by ``bt`` (``hh``: (time, block) pairs
-  interleaved in one float array, ``hb[b, SLOT]`` the slot of block b).
+  interleaved in one float array, ``hb[2 b + SLOT]`` the slot of block b).
 
 Why: the disks are renumbered in cell order at every sync point, so a block is a compact patch
 of space and a collision touches one or two blocks; only a change of a block's minimum reaches
@@ -18,8 +18,11 @@ particle that was the minimum (always the case for the event just processed) res
 B contiguous doubles.
 
 Slot k of the heap (root 0, children 8k+1..8k+8) has its key at hh[2 (k + HOFF)] and its block
-(an index stored as a float, exact below 2**53) at hh[2 (k + HOFF) + 1]; with HOFF = 3 the eight
-children of a slot fill two adjacent 64-byte-aligned lines (the engine aligns hh).
+at hh[2 (k + HOFF) + 1], an int64 stored in the float array by its bits (intrinsics.float_bits,
+read back with int_bits: a move, where a float -> int conversion sat on the path of every heap
+write); with HOFF = 3 the eight children of a slot fill two adjacent 64-byte-aligned lines (the
+engine aligns hh). hb is one flat int64 array (block b at 2 b, 2 b + 1: a shift where a 2-d
+index multiplied by a stride read from memory).
 Ties are broken by position (the lower particle index in a block scan, the heap's own order
 between blocks), so the order of events is a function of the state: runs are reproducible.
 
@@ -35,7 +38,7 @@ import math
 import numpy as np
 from numba import njit
 
-from piston_cli.md.intrinsics import prefetch, ux
+from piston_cli.md.intrinsics import float_bits, int_bits, prefetch, ux
 
 INF = math.inf
 
@@ -46,7 +49,8 @@ HOFF = 3
 HSH = 3
 HAR = 1 << HSH
 SLOT, ARG = 0, 1
-#: hh[BSH_AT] holds the block shift (hh[0:2 HOFF] are not heap slots)
+#: hh[BSH_AT] holds the block shift, by its bits as the blocks are (hh[0:2 HOFF] are not heap
+#: slots)
 BSH_AT = 0
 
 
@@ -70,8 +74,23 @@ def allocate(n: int, aligned_zeros, bsh: int | None = None):
     bsh = block_shift(n) if bsh is None else bsh
     nb = n_blocks(n, bsh)
     hh = aligned_zeros(2 * (nb + HOFF) + 8)
-    hh[BSH_AT] = bsh
-    return hh, np.zeros((nb, 2), np.int64), np.full(nb, np.inf)
+    hh[BSH_AT:BSH_AT + 1].view(np.int64)[0] = bsh
+    return hh, np.zeros(2 * nb, np.int64), np.full(nb, np.inf)
+
+
+def n_queue_blocks(hb) -> int:
+    """The number of blocks of a queue."""
+    return hb.shape[0] >> 1
+
+
+def queue_block_shift(hh) -> int:
+    """The block shift of a queue."""
+    return int(hh[BSH_AT:BSH_AT + 1].view(np.int64)[0])
+
+
+def slot_block(hh, k: int) -> int:
+    """The block in heap slot k."""
+    return int(hh[2 * (k + HOFF) + 1:2 * (k + HOFF) + 2].view(np.int64)[0])
 
 
 # ------------------------------------------------------------------ heap over the blocks
@@ -80,8 +99,8 @@ def _heap_set(k, t, b, hh, hb):
     """Put (t, b) into heap slot k and record the slot of block b."""
     pk = 2 * (k + HOFF)
     hh[ux(pk)] = t
-    hh[ux(pk + 1)] = b
-    hb[ux(int(b)), SLOT] = k
+    hh[ux(pk + 1)] = float_bits(b)
+    hb[ux(2 * b + SLOT)] = k
 
 
 @njit(**_OPTS, inline="always")
@@ -92,7 +111,7 @@ def _sift_up(k, t, b, hh, hb):
         tp = hh[ux(pp)]
         if tp <= t:
             break
-        _heap_set(k, tp, hh[ux(pp + 1)], hh, hb)
+        _heap_set(k, tp, int_bits(hh[ux(pp + 1)]), hh, hb)
         k = p
     _heap_set(k, t, b, hh, hb)
 
@@ -120,7 +139,7 @@ def _sift_down(k, t, b, n, hh, hb):
                     tm = t2
         if tm >= t:
             break
-        _heap_set(k, tm, hh[ux(2 * (m + HOFF) + 1)], hh, hb)
+        _heap_set(k, tm, int_bits(hh[ux(2 * (m + HOFF) + 1)]), hh, hb)
         k = m
     _heap_set(k, t, b, hh, hb)
 
@@ -128,12 +147,12 @@ def _sift_down(k, t, b, n, hh, hb):
 @njit(**_OPTS, inline="always")
 def _heap_key_changed(b, hh, hb, bt):
     """Restore the heap after bt[b] changed (either direction)."""
-    k = hb[ux(b), SLOT]
+    k = hb[ux(2 * b + SLOT)]
     t = bt[ux(b)]
     if k > 0 and hh[ux(2 * (((k - 1) >> HSH) + HOFF))] > t:
         _sift_up(k, t, b, hh, hb)
     else:
-        _sift_down(k, t, b, hb.shape[0], hh, hb)
+        _sift_down(k, t, b, hb.shape[0] >> 1, hh, hb)
 
 
 # ------------------------------------------------------------------ blocks
@@ -149,20 +168,20 @@ def _block_scan(b, bsh, et, hb, bt):
             m = et[ux(k)]
             a = k
     bt[ux(b)] = m
-    hb[ux(b), ARG] = a
+    hb[ux(2 * b + ARG)] = a
 
 
 @njit(**_OPTS, inline="always")
 def queue_update(idx, et, hh, hb, bt):
     """Restore the queue after et[idx] changed (either direction)."""
-    bsh = int(hh[BSH_AT])
+    bsh = int_bits(hh[BSH_AT])
     b = idx >> bsh
     t = et[ux(idx)]
     if t < bt[ux(b)]:
         bt[ux(b)] = t
-        hb[ux(b), ARG] = idx
-        _sift_up(hb[ux(b), SLOT], t, b, hh, hb)
-    elif hb[ux(b), ARG] == idx:
+        hb[ux(2 * b + ARG)] = idx
+        _sift_up(hb[ux(2 * b + SLOT)], t, b, hh, hb)
+    elif hb[ux(2 * b + ARG)] == idx:
         # the minimum's particle moved later: rescan. The new minimum is usually later too,
         # but can be earlier if another particle of the block changed and is not re-queued yet
         # (the loop lowers the piston's event while it re-queues a disk): either direction
@@ -177,7 +196,7 @@ def queue_prefetch_block(idx, et, hh):
     """Request the cache lines of particle idx's block of ``et`` (the event loop knows the next
     event's particle one event early; at N = 1e6 its block's rescan would otherwise start with a
     DRAM miss)."""
-    bsh = int(hh[BSH_AT])
+    bsh = int_bits(hh[BSH_AT])
     lo = (idx >> bsh) << bsh
     last = et.shape[0] - 1
     for k in range(0, 1 << bsh, 8):
@@ -187,7 +206,7 @@ def queue_prefetch_block(idx, et, hh):
 @njit(**_OPTS, inline="always")
 def queue_top(hh, hb):
     """(particle, time) of the earliest event."""
-    return hb[ux(int(hh[2 * HOFF + 1])), ARG], hh[2 * HOFF]
+    return hb[ux(2 * int_bits(hh[2 * HOFF + 1]) + ARG)], hh[2 * HOFF]
 
 
 @njit(**_OPTS, inline="always")
@@ -206,8 +225,8 @@ def queue_runner_up(hh, hb):
     """The particle with the earliest event of the runner-up block (the root's earliest child):
     most often the event after the current one, so the loop can request its rows early.
     Returns the root block's particle when there is a single block."""
-    m = _earliest_slot(1, min(HAR + 1, hb.shape[0]), 0, INF, hh)[0]
-    return hb[ux(int(hh[ux(2 * (m + HOFF) + 1)])), ARG]
+    m = _earliest_slot(1, min(HAR + 1, hb.shape[0] >> 1), 0, INF, hh)[0]
+    return hb[ux(2 * int_bits(hh[ux(2 * (m + HOFF) + 1)]) + ARG)]
 
 
 @njit(**_OPTS, inline="always")
@@ -217,7 +236,7 @@ def queue_next_two(hh, hb):
     heap the third is a child of the root or of the second). At large N, where the top block
     holds only the earliest event, these are the next two events' particles. Used only to
     request rows early; returns the root's particle where a level is missing."""
-    n = hb.shape[0]
+    n = hb.shape[0] >> 1
     m1 = 0
     t1 = INF
     m2 = 0
@@ -234,20 +253,20 @@ def queue_next_two(hh, hb):
             t2 = tc
     c0 = (m1 << HSH) + 1
     m2 = _earliest_slot(c0, min(c0 + HAR, n), m2, t2, hh)[0]
-    return (hb[ux(int(hh[ux(2 * (m1 + HOFF) + 1)])), ARG],
-            hb[ux(int(hh[ux(2 * (m2 + HOFF) + 1)])), ARG])
+    return (hb[ux(2 * int_bits(hh[ux(2 * (m1 + HOFF) + 1)]) + ARG)],
+            hb[ux(2 * int_bits(hh[ux(2 * (m2 + HOFF) + 1)]) + ARG)])
 
 
 @njit(**_OPTS)
 def queue_build(et, hh, hb, bt):
     """Build the queue from et (all particles)."""
-    nb = hb.shape[0]
-    bsh = int(hh[BSH_AT])
+    nb = hb.shape[0] >> 1
+    bsh = int_bits(hh[BSH_AT])
     for b in range(nb):
         _block_scan(b, bsh, et, hb, bt)
         hh[ux(2 * (b + HOFF))] = bt[ux(b)]
-        hh[ux(2 * (b + HOFF) + 1)] = b
-        hb[ux(b), SLOT] = b
+        hh[ux(2 * (b + HOFF) + 1)] = float_bits(b)
+        hb[ux(2 * b + SLOT)] = b
     for k in range((nb - 2) >> HSH, -1, -1):
         pk = 2 * (k + HOFF)
-        _sift_down(k, hh[ux(pk)], int(hh[ux(pk + 1)]), nb, hh, hb)
+        _sift_down(k, hh[ux(pk)], int_bits(hh[ux(pk + 1)]), nb, hh, hb)

@@ -231,7 +231,7 @@ def _scan_cell_counted(i, j, t, x, y, u, w, sigma2, best, bj, bc, D, DI):
     list beats best)."""
     b2, j2 = _scan_cell(i, j, t, x, y, u, w, sigma2, best, -1, D, DI)
     if j2 >= 0:
-        return b2, j2, int(D[j2 * ND + CNT])
+        return b2, j2, int(D[ux(j2 * ND + CNT)])
     return best, bj, bc
 
 

@@ -140,22 +140,25 @@ def test_rescan_that_finds_a_lower_pending_time_moves_the_block_up():
     assert Q.queue_top(hh, hb) == (a + 1, 0.5)
 
 
-def test_kernel_records_the_sources_it_inlines():
-    """kernel.py must change whenever a module inlined into its cached kernels changes, or numba
-    would load a stale compiled loop (its cache only checks the defining file's timestamp)."""
+@pytest.mark.parametrize("module", ["kernel", "queue"])
+def test_kernel_records_the_sources_it_inlines(module):
+    """kernel.py (queue.py) must change whenever a module inlined into its cached kernels
+    changes, or numba would load a stale compiled loop (its cache only checks the defining
+    file's timestamp)."""
     import hashlib
+    import importlib
     from pathlib import Path
 
-    from piston_cli.md import kernel
-
-    here = Path(kernel.__file__).parent
-    now = {f: hashlib.sha256((here / f).read_bytes()).hexdigest()[:16] for f in kernel.INLINED_SOURCES}
-    assert now == kernel.INLINED_SOURCES, f"update kernel.INLINED_SOURCES to {now}"
-    # and the table covers every piston_cli.md module kernel.py imports from
-    src = (here / "kernel.py").read_text()
+    mod = importlib.import_module(f"piston_cli.md.{module}")
+    here = Path(mod.__file__).parent
+    table = mod.INLINED_SOURCES
+    now = {f: hashlib.sha256((here / f).read_bytes()).hexdigest()[:16] for f in table}
+    assert now == table, f"update {module}.INLINED_SOURCES to {now}"
+    # and the table covers every piston_cli.md module it imports from
+    src = (here / f"{module}.py").read_text()
     imported = {line.split()[1].rsplit(".", 1)[1] + ".py" for line in src.splitlines()
                 if line.startswith("from piston_cli.md.")}
-    assert imported == set(kernel.INLINED_SOURCES)
+    assert imported == set(table)
 
 
 def test_prefetch_intrinsic_emits_llvm_prefetch_and_changes_nothing():
@@ -180,8 +183,9 @@ def test_prefetch_intrinsic_emits_llvm_prefetch_and_changes_nothing():
 
 def test_unsigned_index_reads_and_writes_the_same_elements_without_wrap_around():
     """A[ux(k)] is A[k] for k >= 0, for int64 and int32 indices, read and written, in 1-d and
-    2-d arrays; and its code has no wrap-around of a negative index (the reason it exists),
-    which the same function with plain indices has."""
+    2-d arrays; and it does not wrap a negative index around (the reason it exists): A[ux(-1)]
+    of a view into a larger buffer is the element just before the view, where A[-1] is its
+    last one. (tests/test_md_bounds.py runs the event loop with numba's bounds checks.)"""
     from numba import njit
 
     from piston_cli.md.intrinsics import ux
@@ -211,12 +215,12 @@ def test_unsigned_index_reads_and_writes_the_same_elements_without_wrap_around()
         assert unsigned(A2, B, idx) == plain(A1, B, idx)
         assert np.array_equal(A1, A2) and not np.array_equal(A1, A)
 
-    def wraps(f):
-        # numba's wrap-around of a signed index: a compare of the index with zero and a select
-        ir = f.inspect_llvm(f.signatures[0])
-        return "icmp slt i64" in ir and " select " in ir
+    @njit(cache=False, _nrt=False)
+    def at(A, k):
+        return A[k], A[ux(k)]
 
-    assert wraps(plain) and not wraps(unsigned)
+    buf = np.arange(16.0)
+    assert at(buf[8:], -1) == (15.0, 7.0)
 
 
 def test_lookahead_prefetch_leaves_the_trajectory_unchanged():

@@ -80,7 +80,7 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
     "intrinsics.py": "b920a3271c1fef09",
-    "queue.py": "ce17287ca5af5626",
+    "queue.py": "e5cc0d297e3cb5f3",
     "rules.py": "e0c993b8f885916f",
 }
 
@@ -996,8 +996,10 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     # the disk three ahead, the cell heads of the one two ahead (its rows requested one disk
     # ago) and the first disks of the next one's strip (its heads requested one disk ago) are on
     # their way. Dilute, N = 2e5: +25-45 % (paired); N = 1e4, rows in L3: +0-2 %. Reading the
-    # list ahead is safe: crossing disk i changes no other disk's bucket link in this list (i
-    # goes to a later tick's bucket, whose slot is not this one).
+    # list ahead is safe: crossing disk i changes no bucket link of the disks still ahead in this
+    # list. It goes to a later tick's bucket (possibly this ring slot again, tick k + B, which
+    # now starts empty: this list was detached above), and the only other link it writes is the
+    # back link of that bucket's first disk, never one of the disks still ahead.
     nxt = bl[ux(i * NB + BN)] if i >= 0 else -1
     nxt2 = bl[ux(nxt * NB + BN)] if nxt >= 0 else -1
     if nxt2 >= 0:

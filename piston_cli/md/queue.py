@@ -28,7 +28,8 @@ between blocks), so the order of events is a function of the state: runs are rep
 
 This module is inlined into the cached kernels of kernel.py, whose cache does not see changes
 here: after editing it, update ``kernel.INLINED_SOURCES`` (tests/test_md_queue.py prints the
-new table).
+new table). Its own cached kernels (queue_build, and kernel.py's called copy of queue_update)
+inline intrinsics.py in turn: ``INLINED_SOURCES`` below records its hash likewise.
 """
 
 from __future__ import annotations
@@ -41,6 +42,11 @@ from numba import njit
 from piston_cli.md.intrinsics import float_bits, int_bits, prefetch, ux
 
 INF = math.inf
+
+#: the hashes of the modules inlined into this module's cached kernels (see kernel.py's table)
+INLINED_SOURCES = {
+    "intrinsics.py": "b920a3271c1fef09",
+}
 
 #: options of these kernels: no allocation, hence no reference counting (kernel.NO_NRT)
 _OPTS = dict(cache=True, error_model="numpy", _nrt=False)

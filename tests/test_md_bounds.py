@@ -11,6 +11,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 SCENES = {
     "piston": dict(N1=120, N2=80, alpha=0.9, M=20.0, Lx=40.0, Ly=20.0, T1=1.0, T2=0.5,
@@ -27,24 +28,12 @@ SCENES = {
 RUN = r'''
 import hashlib, json, sys
 import numpy as np
-from piston_cli.config import from_dict
-from piston_cli.md import engine, kernel as K
+sys.path.insert(0, TESTS)
+from md_loop import run_loop
+from piston_cli.md import kernel as K
 
 def run(d, lookahead):
-    cfg = from_dict(d)
-    eng = engine._Engine(cfg)
-    eng.load_state(engine.prepare(cfg))
-    eng.Q[K.Q_LOOKAHEAD] = lookahead
-    eng.rebuild()
-    times = np.array([0.0, cfg.t_end])
-    while True:
-        st = eng.run_block(times, np.zeros(0), 100_000)
-        eng.I[K.I_NBUF] = 0
-        if st == K.ST_SYNC:
-            eng.advance_all()
-            eng.rebuild()
-        elif st not in (K.ST_BUDGET, K.ST_BUFFER):
-            break
+    eng = run_loop(d, lookahead)
     h = hashlib.sha256()
     for a in (eng.D.view(np.int64), eng.S, eng.I):
         h.update(np.ascontiguousarray(a).tobytes())
@@ -53,7 +42,7 @@ def run(d, lookahead):
 def hashes(scenes, lookahead=(0, 1)):
     return {f"{name}/{la}": run(d, la) for name, d in scenes.items()
             for la in ((0, 1) if name == "piston" else (0,)) if la in lookahead}
-'''
+'''.replace("TESTS", repr(str(Path(__file__).parent)))
 
 CHILD = RUN + r'''
 import numba

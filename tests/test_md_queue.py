@@ -227,26 +227,14 @@ def test_lookahead_prefetch_leaves_the_trajectory_unchanged():
     """The large-N loop and its prefetch pipeline (Q_LOOKAHEAD, on above kernel.LOOKAHEAD_N
     disks) forced on for a small scene with a moving piston: bit-identical state and counters
     to the run without it."""
-    from piston_cli.config import from_dict
-    from piston_cli.md import engine, kernel as K
+    from md_loop import run_loop
+    from piston_cli.md import kernel as K
 
-    cfg = from_dict(dict(N1=120, N2=80, alpha=0.9, M=20.0, Lx=40.0, Ly=20.0, T1=1.0, T2=0.5,
-                         t_end=200.0, seed=4, record={"per_decade": 5}))
+    scene = dict(N1=120, N2=80, alpha=0.9, M=20.0, Lx=40.0, Ly=20.0, T1=1.0, T2=0.5,
+                 t_end=200.0, seed=4, record={"per_decade": 5})
     out = []
     for flag in (0, 1):
-        eng = engine._Engine(cfg)
-        eng.load_state(engine.prepare(cfg))
-        eng.Q[K.Q_LOOKAHEAD] = flag
-        eng.rebuild()
-        times = np.array([0.0, cfg.t_end])
-        while True:
-            st = eng.run_block(times, np.zeros(0), 100_000)
-            eng.I[K.I_NBUF] = 0
-            if st == K.ST_SYNC:
-                eng.advance_all()
-                eng.rebuild()
-            elif st not in (K.ST_BUDGET, K.ST_BUFFER):
-                break
+        eng = run_loop(scene, flag)
         # compared bit for bit (D holds the integer link column as int64 bits: -1 is a NaN)
         out.append((eng.D.view(np.int64).copy(), eng.S.copy(), eng.I.copy()))
     assert out[0][2][K.I_COLL] > 1000 and out[0][2][K.I_PCOLL] > 10

@@ -938,6 +938,14 @@ def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S,
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _prefetch_rows(i, D, G, bl):
+    """Request disk i's float, int and bucket-link rows."""
+    prefetch(D, i * ND)
+    prefetch(G, i * NG)
+    prefetch(bl, i * NB)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _prefetch_crossing(i, G, bl, head, Q):
     """Request the cell-head lines that disk i's deferred crossing will read: its old cell's (the
     unlink walks the list from there) and the strip of cells newly adjacent beyond its new cell
@@ -1003,21 +1011,16 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     nxt = bl[ux(i * NB + BN)] if i >= 0 else -1
     nxt2 = bl[ux(nxt * NB + BN)] if nxt >= 0 else -1
     if nxt2 >= 0:
-        prefetch(D, nxt2 * ND)
-        prefetch(G, nxt2 * NG)
-        prefetch(bl, nxt2 * NB)
+        _prefetch_rows(nxt2, D, G, bl)
     if nxt >= 0:
-        prefetch(D, nxt * ND)
-        prefetch(G, nxt * NG)
+        _prefetch_rows(nxt, D, G, bl)
         _prefetch_crossing(nxt, G, bl, head, Q)
     if i >= 0:
         _prefetch_crossing(i, G, bl, head, Q)
     while i >= 0:
         nxt3 = bl[ux(nxt2 * NB + BN)] if nxt2 >= 0 else -1
         if nxt3 >= 0:
-            prefetch(D, nxt3 * ND)
-            prefetch(G, nxt3 * NG)
-            prefetch(bl, nxt3 * NB)
+            _prefetch_rows(nxt3, D, G, bl)
         if nxt2 >= 0:
             _prefetch_crossing(nxt2, G, bl, head, Q)
         if nxt >= 0:

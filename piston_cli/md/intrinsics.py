@@ -1,4 +1,4 @@
-"""Two numba intrinsics for the jitted event loop: a software prefetch and an unsigned index.
+"""numba intrinsics of the jitted event loop: a software prefetch, an unsigned index, bit casts.
 
 ``prefetch(A, k)`` (``llvm.prefetch``) asks for the cache line of ``A[k]`` (read, high
 locality). The event loop can guess the next event's particle before it needs its rows: the
@@ -16,9 +16,13 @@ and the event loop makes some two hundred accesses per event. An unsigned index 
 that is a variable (an index of constants only, ``S[S_T]``, folds at compile time). Measured:
 N = 1e4 dense +6.3 / +6.4 / +7.2 % (paired, same trajectories).
 
-This module is inlined into the cached kernels of kernel.py, whose cache does not see changes
-here: after editing it, update ``kernel.INLINED_SOURCES`` (tests/test_md_queue.py prints the
-new table).
+``int_bits(x)`` and ``float_bits(k)`` reinterpret a float64 as an int64 and back (a move, no
+conversion): the event queue keeps block numbers in its float heap array by their bits
+(queue.py).
+
+This module is inlined into the cached kernels of kernel.py and queue.py, whose caches do not
+see changes here: after editing it, update ``INLINED_SOURCES`` in both (tests/test_md_queue.py
+prints the new tables).
 """
 
 from __future__ import annotations

@@ -79,8 +79,8 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 #: old loop and crashed). Their hashes are recorded here, so changing them changes this file
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
-    "intrinsics.py": "b920a3271c1fef09",
-    "queue.py": "e5cc0d297e3cb5f3",
+    "intrinsics.py": "19d2774699344229",
+    "queue.py": "5063e88af4ee331d",
     "rules.py": "e0c993b8f885916f",
 }
 

@@ -45,7 +45,7 @@ INF = math.inf
 
 #: the hashes of the modules inlined into this module's cached kernels (see kernel.py's table)
 INLINED_SOURCES = {
-    "intrinsics.py": "b920a3271c1fef09",
+    "intrinsics.py": "19d2774699344229",
 }
 
 #: options of these kernels: no allocation, hence no reference counting (kernel.NO_NRT)

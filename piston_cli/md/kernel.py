@@ -80,7 +80,7 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
     "intrinsics.py": "19d2774699344229",
-    "queue.py": "5063e88af4ee331d",
+    "queue.py": "b82d39abe01b297f",
     "rules.py": "e0c993b8f885916f",
 }
 
@@ -946,23 +946,29 @@ def _prefetch_rows(i, D, G, bl):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _prefetch_crossing(i, G, bl, head, Q):
-    """Request the cell-head lines that disk i's deferred crossing will read: its old cell's (the
-    unlink walks the list from there) and the strip of cells newly adjacent beyond its new cell
-    (a column's three heads are contiguous, a row's are ny apart)."""
+def _crossing_strip(i, G, bl, head, Q):
+    """Where disk i's deferred crossing reads cell heads: its side s, its old cell c (the unlink
+    walks that list), the middle cell c3 of the strip newly adjacent beyond its new cell and the
+    step between the strip's cells (1 along a column, ny along a row), and the last head index.
+    For the prefetches only (an index at the grid's edge may name a cell of no use)."""
     s = G[ux(i * NG + SIDE)]
     ny = Q[ux(Q_NY + s)]
     c = G[ux(i * NG + CELL)]
     dirn = bl[ux(i * NB + BD)]
     step = (1 - 2 * (dirn & 1)) * (ny if dirn < 2 else 1)
-    c3 = c + 2 * step  # the middle cell of the strip
-    off = 1 if dirn < 2 else ny
-    last = head.shape[1] - 1
+    return s, c, c + 2 * step, 1 if dirn < 2 else ny, head.shape[1] - 1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _prefetch_crossing(i, G, bl, head, Q):
+    """Request the cell-head lines that disk i's deferred crossing will read: its old cell's and
+    the strip's (a column's three heads are contiguous: both ends; a row's are ny apart)."""
+    s, c, c3, off, last = _crossing_strip(i, G, bl, head, Q)
     hs = head[ux(s)]
     prefetch(hs, c)
     prefetch(hs, min(max(c3 - off, 0), last))
     prefetch(hs, min(max(c3 + off, 0), last))
-    if dirn >= 2:
+    if off != 1:
         prefetch(hs, min(max(c3, 0), last))
 
 
@@ -970,14 +976,7 @@ def _prefetch_crossing(i, G, bl, head, Q):
 def _prefetch_crossing_disks(i, D, G, bl, head, Q):
     """Request the rows of the first disks of the strip's cells of disk i's crossing (their
     heads requested before, _prefetch_crossing)."""
-    s = G[ux(i * NG + SIDE)]
-    ny = Q[ux(Q_NY + s)]
-    c = G[ux(i * NG + CELL)]
-    dirn = bl[ux(i * NB + BD)]
-    step = (1 - 2 * (dirn & 1)) * (ny if dirn < 2 else 1)
-    c3 = c + 2 * step
-    off = 1 if dirn < 2 else ny
-    last = head.shape[1] - 1
+    s, c, c3, off, last = _crossing_strip(i, G, bl, head, Q)
     for k in range(-1, 2):
         prefetch(D, max(head[ux(s), ux(min(max(c3 + k * off, 0), last))], 0) * ND)
 

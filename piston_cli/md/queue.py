@@ -80,7 +80,7 @@ def allocate(n: int, aligned_zeros, bsh: int | None = None):
     bsh = block_shift(n) if bsh is None else bsh
     nb = n_blocks(n, bsh)
     hh = aligned_zeros(2 * (nb + HOFF) + 8)
-    hh[BSH_AT:BSH_AT + 1].view(np.int64)[0] = bsh
+    hh.view(np.int64)[BSH_AT] = bsh
     return hh, np.zeros(2 * nb, np.int64), np.full(nb, np.inf)
 
 
@@ -91,12 +91,12 @@ def n_queue_blocks(hb) -> int:
 
 def queue_block_shift(hh) -> int:
     """The block shift of a queue."""
-    return int(hh[BSH_AT:BSH_AT + 1].view(np.int64)[0])
+    return int(hh.view(np.int64)[BSH_AT])
 
 
 def slot_block(hh, k: int) -> int:
     """The block in heap slot k."""
-    return int(hh[2 * (k + HOFF) + 1:2 * (k + HOFF) + 2].view(np.int64)[0])
+    return int(hh.view(np.int64)[2 * (k + HOFF) + 1])
 
 
 # ------------------------------------------------------------------ heap over the blocks

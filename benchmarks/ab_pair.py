@@ -112,6 +112,13 @@ def _build(name: str, N: int, eta: float, t_end: float):
     return e, eng_m.K, times
 
 
+def _state_hash(e, K) -> str:
+    """Hash of the disks' float rows without the link column (LNK: how the cell lists are
+    linked, not the physics)."""
+    cols = [c for c in range(K.ND) if c != K.LNK]
+    return hashlib.sha256(np.ascontiguousarray(e.D[:, cols]).tobytes()).hexdigest()[:12]
+
+
 def _run_slice(e, K, times, n_events: int) -> bool:
     """Run n_events events (syncs handled as the engine does); False once the run has ended."""
     n0 = int(e.I[K.I_EVENTS])
@@ -134,7 +141,7 @@ def _worker(name: str, N: int, eta: float, t_end: float) -> None:
     while _run_slice(e, K, times, 1 << 22):
         pass
     rate = (int(e.I[K.I_COLL]) - c0) / (time.process_time() - t0)
-    print(f"{rate} {hashlib.sha256(e.D.tobytes()).hexdigest()[:12]}")
+    print(f"{rate} {_state_hash(e, K)}")
 
 
 def _processes(a, names) -> None:
@@ -202,7 +209,7 @@ def main(argv=None) -> None:
     print(f"N = {N}, area fraction {a.eta}, t_end = {a.t_end}, slices of {sl} events")
     for r in runs:
         rate = r["coll"] / r["cpu"]
-        h = hashlib.sha256(r["e"].D.tobytes()).hexdigest()[:12]
+        h = _state_hash(r["e"], r["K"])
         print(f"{r['v']:>24s}  {r['coll']} collisions  {r['cpu']:.2f} s CPU  "
               f"{rate / 1e6:.3f} M coll/s ({rate / ref:.3f})  state {h}")
 

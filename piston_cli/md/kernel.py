@@ -423,7 +423,6 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetch
     collision (GF[i * NG + CT], G[i * NG + CP], G[i * NG + CC]) is kept.
     """
     sigma = P[P_SIGMA]
-    h = 0.5 * sigma
     sigma2 = sigma * sigma
     side, nx, ny, wx, wy, x, y, u, w, cx, cy = _disk_state(i, D, G, P, Q)
 
@@ -457,6 +456,90 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetch
         best, bj, bc = _scan_strip(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best,
                                    bj, bc, D, DI, head)
         bt = t + best
+    _predict_finish(i, t, bt, bj, bc, side, nx, ny, wx, wy, x, y, u, w, cx, cy, D, G, GF, et, EI,
+                    bl, bh, P, Q, S, I)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _scan_cell_pair(k, t, xi, yi, ui, wi, ci, xj, yj, uj, wj, cj, sigma2, best_i, bi, best_j, bj,
+                    D, DI):
+    """_scan_cell for two disks i and j at once (both at time t) over the list starting at k:
+    each candidate's row is read once and tested against both. ci (cj): the cell is in i's
+    (j's) 3 x 3 neighbourhood; if not, the test against that disk is made with the bound -inf,
+    which pair_time_below always rejects (no branch on the flag)."""
+    while k >= 0:
+        dtk = t - D[ux(k * ND + TL)]
+        vxk = D[ux(k * ND + VX)]
+        vyk = D[ux(k * ND + VY)]
+        xk = D[ux(k * ND + RX)] + vxk * dtk
+        yk = D[ux(k * ND + RY)] + vyk * dtk
+        tt = pair_time_below(xi - xk, yi - yk, ui - vxk, wi - vyk, sigma2, best_i if ci else -INF)
+        if tt < best_i:
+            best_i = tt
+            bi = k
+        tt = pair_time_below(xj - xk, yj - yk, uj - vxk, wj - vyk, sigma2, best_j if cj else -INF)
+        if tt < best_j:
+            best_j = tt
+            bj = k
+        k = DI[ux(k * ND + LNK)]
+    return best_i, bi, best_j, bj
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def predict_pair(i, j, t, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetched=False):
+    """predict(i, t, -1) and predict(j, t, -1) for two disks that just collided (same side, both
+    at time t), with one walk over the union of their 3 x 3 neighbourhoods: their cells are at
+    most one apart along each axis (a contact is sigma long, a cell at least sigma wide, and
+    deferred crossings keep 2 tolerances below the cell's width minus sigma), so the union has
+    9 to 14 cells instead of 18 walks, and a candidate in both neighbourhoods is read once. The
+    same candidates are tested as by two predict calls, hence the same events (up to the order
+    of exact ties)."""
+    sigma = P[P_SIGMA]
+    sigma2 = sigma * sigma
+    side, nx, ny, wx, wy, xi, yi, ui, wi, cxi, cyi = _disk_state(i, D, G, P, Q)
+    _, _, _, _, _, xj, yj, uj, wj, cxj, cyj = _disk_state(j, D, G, P, Q)
+    ix0 = max(min(cxi, cxj) - 1, 0)
+    ix1 = min(max(cxi, cxj) + 2, nx)
+    iy0 = max(min(cyi, cyj) - 1, 0)
+    iy1 = min(max(cyi, cyj) + 2, ny)
+    if not prefetched:
+        for ix in range(ix0, ix1):
+            for iy in range(iy0, iy1):
+                prefetch(D, max(head[ux(side), ux(ix * ny + iy)], 0) * ND)
+    best_i = INF
+    bi = -1
+    best_j = INF
+    bj = -1
+    for ix in range(ix0, ix1):
+        xin_i = abs(ix - cxi) <= 1
+        xin_j = abs(ix - cxj) <= 1
+        for iy in range(iy0, iy1):
+            ci = xin_i and abs(iy - cyi) <= 1
+            cj = xin_j and abs(iy - cyj) <= 1
+            k0 = head[ux(side), ux(ix * ny + iy)]
+            if ci and cj:
+                best_i, bi, best_j, bj = _scan_cell_pair(
+                    k0, t, xi, yi, ui, wi, ci, xj, yj, uj, wj, cj,
+                    sigma2, best_i, bi, best_j, bj, D, DI)
+            elif ci:
+                best_i, bi = _scan_cell(i, k0, t, xi, yi, ui, wi, sigma2, best_i, bi, D, DI)
+            elif cj:
+                best_j, bj = _scan_cell(j, k0, t, xj, yj, uj, wj, sigma2, best_j, bj, D, DI)
+    bci = int(D[ux(bi * ND + CNT)]) if bi >= 0 else 0
+    bcj = int(D[ux(bj * ND + CNT)]) if bj >= 0 else 0
+    _predict_finish(i, t, t + best_i, bi, bci, side, nx, ny, wx, wy, xi, yi, ui, wi, cxi, cyi, D,
+                    G, GF, et, EI, bl, bh, P, Q, S, I)
+    _predict_finish(j, t, t + best_j, bj, bcj, side, nx, ny, wx, wy, xj, yj, uj, wj, cxj, cyj, D,
+                    G, GF, et, EI, bl, bh, P, Q, S, I)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _predict_finish(i, t, bt, bj, bc, side, nx, ny, wx, wy, x, y, u, w, cx, cy, D, G, GF, et, EI,
+                    bl, bh, P, Q, S, I):
+    """predict's second half: store disk i's best disk-disk candidate (collision at bt with bj,
+    whose counter is bc; bj = -1: none), then find the disk's event among it, the walls (and the
+    fixed piston) and its cell crossings, and defer its crossing if it qualifies."""
+    h = 0.5 * P[P_SIGMA]
     if bj >= 0:
         GF[ux(i * NG + CT)] = bt
         G[ux(i * NG + CP)] = bj
@@ -1093,6 +1176,18 @@ def _prefetch_next_event(nt, N, D, G, EI, et, hh, head, Q):
 
 
 # ============================================================================ the block loop
+@njit(cache=True, inline="always", error_model="numpy")
+def _time_limit(times, snaps, tbase, I):
+    """The earliest time (from tbase) at which the loop head records a sample or returns for a
+    snapshot, -inf when every sample is done (the loop then ends)."""
+    if I[I_ISAMPLE] >= times.shape[0]:
+        return -INF
+    tl = times[ux(I[I_ISAMPLE])] - tbase
+    if I[I_ISNAP] < snaps.shape[0]:
+        tl = min(tl, snaps[ux(I[I_ISNAP])] - tbase)
+    return tl
+
+
 #: compile-time constant of run_block (numba freezes module globals): False in run_block, True in
 #: its copy run_block_lookahead (see _specialised)
 LOOKAHEAD = False
@@ -1126,40 +1221,52 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
     lookahead = LOOKAHEAD
     n_done = 0
     guess = -1  # look-ahead: the event after this one, as guessed at the end of the last one
+    tbase = S[S_TBASE]  # moved only at sync points, outside this call
+    # the loop head's checks (samples, snapshots, sync, event budgets, ticks) run only when one
+    # of them can fire: when the next event reaches tlim (the next sample or snapshot time) or
+    # the next tick, or the events of this call reach nlim (sync, max_events, budget). The same
+    # checks in the same order as on every event, so the same results; one compare of each
+    # kind per event instead of ten loads and compares.
+    tlim = _time_limit(times, snaps, tbase, I)
+    nlim = budget
+    nlim = min(nlim, sync_events - (I[I_EVENTS] - I[I_SYNC_N0]))
+    if max_events >= 0:
+        nlim = min(nlim, max_events - I[I_EVENTS])
     while True:
-        tbase = S[S_TBASE]
         top, te = queue_top(hh, hb)
-        if I[I_ISNAP] < nsnap:
-            tsn = snaps[ux(I[I_ISNAP])] - tbase
-            if tsn <= te and (I[I_ISAMPLE] >= ntimes or tsn <= times[ux(I[I_ISAMPLE])] - tbase):
-                return ST_SNAPSHOT
-        if I[I_ISAMPLE] < ntimes:
-            ts = times[ux(I[I_ISAMPLE])] - tbase
-            if ts <= te:
-                if I[I_NBUF] >= nbufmax:
-                    return ST_BUFFER
-                record_sample(times[ux(I[I_ISAMPLE])], outt, out, outi, P, Q, S, I)
-                I[I_ISAMPLE] += 1
-                if I[I_ISAMPLE] >= ntimes:
-                    return ST_END
-                st = _stop_check(S, P, Q, I)
-                if st >= 0:
-                    S[S_TSTOP] = tbase + S[S_T]
-                    return st
+        if te >= tlim or n_done >= nlim or te >= S[S_TBUCKET]:
+            if I[I_ISNAP] < nsnap:
+                tsn = snaps[ux(I[I_ISNAP])] - tbase
+                if tsn <= te and (I[I_ISAMPLE] >= ntimes or tsn <= times[ux(I[I_ISAMPLE])] - tbase):
+                    return ST_SNAPSHOT
+            if I[I_ISAMPLE] < ntimes:
+                ts = times[ux(I[I_ISAMPLE])] - tbase
+                if ts <= te:
+                    if I[I_NBUF] >= nbufmax:
+                        return ST_BUFFER
+                    record_sample(times[ux(I[I_ISAMPLE])], outt, out, outi, P, Q, S, I)
+                    I[I_ISAMPLE] += 1
+                    if I[I_ISAMPLE] >= ntimes:
+                        return ST_END
+                    st = _stop_check(S, P, Q, I)
+                    if st >= 0:
+                        S[S_TSTOP] = tbase + S[S_T]
+                        return st
+                    tlim = _time_limit(times, snaps, tbase, I)
+                    continue
+            else:
+                return ST_END
+            if I[I_EVENTS] - I[I_SYNC_N0] >= sync_events:
+                return ST_SYNC
+            if max_events >= 0 and I[I_EVENTS] >= max_events:
+                S[S_TSTOP] = tbase + S[S_T]
+                return ST_MAX_EVENTS
+            if n_done >= budget:
+                return ST_BUDGET
+            # ---- deferred cell crossings due before the next event: run the tick's whole bucket
+            if te >= S[S_TBUCKET]:
+                run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I)
                 continue
-        else:
-            return ST_END
-        if I[I_EVENTS] - I[I_SYNC_N0] >= sync_events:
-            return ST_SYNC
-        if max_events >= 0 and I[I_EVENTS] >= max_events:
-            S[S_TSTOP] = tbase + S[S_T]
-            return ST_MAX_EVENTS
-        if n_done >= budget:
-            return ST_BUDGET
-        # ---- deferred cell crossings due before the next event: run the tick's whole bucket
-        if te >= S[S_TBUCKET]:
-            run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I)
-            continue
 
         # ---- one event: its own update (first request the rows of the likely next event's
         #      particle; with the look-ahead they were requested two events ago, see the tail)
@@ -1229,12 +1336,10 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         #      heap walk (N = 1e6 +3.2 %, N = 1e4 +3 % within the noise, four and five runs each).
         if lookahead and p2 >= 0:
             _prefetch_first_disks(p2, G[ux(p2 * NG + CELL)], D, G, head, Q)
-        for k in range(2):
-            idx = p1 if k == 0 else p2
-            if idx < 0:
-                continue
-            predict(idx, te, scan1 if k == 0 else -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S,
-                    I, lookahead)
+        if p2 >= 0:
+            predict_pair(p1, p2, te, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, lookahead)
+        elif p1 >= 0:
+            predict(p1, te, scan1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, lookahead)
         # look-ahead: the last stage of the pipeline (below) for the next event as guessed at the
         # end of the last one, issued before the queue updates, whose heap walks at N = 1e6 miss
         # the caches: its requests then overlap with them (+3.9 %, four processes each). Not

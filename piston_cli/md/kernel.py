@@ -461,23 +461,20 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetch
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _scan_cell_pair(k, t, xi, yi, ui, wi, ci, xj, yj, uj, wj, cj, sigma2, best_i, bi, best_j, bj,
-                    D, DI):
-    """_scan_cell for two disks i and j at once (both at time t) over the list starting at k:
-    each candidate's row is read once and tested against both. ci (cj): the cell is in i's
-    (j's) 3 x 3 neighbourhood; if not, the test against that disk is made with the bound -inf,
-    which pair_time_below always rejects (no branch on the flag)."""
+def _scan_cell_pair(k, t, xi, yi, ui, wi, xj, yj, uj, wj, sigma2, best_i, bi, best_j, bj, D, DI):
+    """_scan_cell for two disks i and j at once (both at time t) over the list starting at k, a
+    cell in both neighbourhoods: each candidate's row is read once and tested against both."""
     while k >= 0:
         dtk = t - D[ux(k * ND + TL)]
         vxk = D[ux(k * ND + VX)]
         vyk = D[ux(k * ND + VY)]
         xk = D[ux(k * ND + RX)] + vxk * dtk
         yk = D[ux(k * ND + RY)] + vyk * dtk
-        tt = pair_time_below(xi - xk, yi - yk, ui - vxk, wi - vyk, sigma2, best_i if ci else -INF)
+        tt = pair_time_below(xi - xk, yi - yk, ui - vxk, wi - vyk, sigma2, best_i)
         if tt < best_i:
             best_i = tt
             bi = k
-        tt = pair_time_below(xj - xk, yj - yk, uj - vxk, wj - vyk, sigma2, best_j if cj else -INF)
+        tt = pair_time_below(xj - xk, yj - yk, uj - vxk, wj - vyk, sigma2, best_j)
         if tt < best_j:
             best_j = tt
             bj = k
@@ -518,9 +515,8 @@ def predict_pair(i, j, t, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefet
             cj = xin_j and abs(iy - cyj) <= 1
             k0 = head[ux(side), ux(ix * ny + iy)]
             if ci and cj:
-                best_i, bi, best_j, bj = _scan_cell_pair(
-                    k0, t, xi, yi, ui, wi, ci, xj, yj, uj, wj, cj,
-                    sigma2, best_i, bi, best_j, bj, D, DI)
+                best_i, bi, best_j, bj = _scan_cell_pair(k0, t, xi, yi, ui, wi, xj, yj, uj, wj,
+                                                         sigma2, best_i, bi, best_j, bj, D, DI)
             elif ci:
                 best_i, bi = _scan_cell(i, k0, t, xi, yi, ui, wi, sigma2, best_i, bi, D, DI)
             elif cj:

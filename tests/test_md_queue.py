@@ -223,6 +223,28 @@ def test_unsigned_index_reads_and_writes_the_same_elements_without_wrap_around()
     assert at(buf[8:], -1) == (15.0, 7.0)
 
 
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.sampled_from([0.0, -1.5, 2.0, 3.0, 1e-300, 7.25, np.inf]), min_size=16,
+                max_size=16),
+       st.integers(0, 8))
+def test_first_min16_is_the_first_minimum(values, offset):
+    """first_min16(A, k) is (argmin, min) of A[k : k + 16], the first position on a tie (values
+    drawn from a few, so ties are common; inf included), at any offset into the array."""
+    from numba import njit
+
+    from piston_cli.md.intrinsics import first_min16
+
+    @njit(cache=False, _nrt=False)
+    def f(A, k):
+        return first_min16(A, k)
+
+    A = np.full(offset + 16 + 3, -7.0)  # smaller values outside the window must not count
+    A[offset:offset + 16] = values
+    p, m = f(A, offset)
+    w = np.array(values)
+    assert (p, m) == (int(np.argmin(w)), w.min())
+
+
 def test_lookahead_prefetch_leaves_the_trajectory_unchanged():
     """The large-N loop and its prefetch pipeline (Q_LOOKAHEAD, on above kernel.LOOKAHEAD_N
     disks) forced on for a small scene with a moving piston: bit-identical state and counters

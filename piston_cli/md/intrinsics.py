@@ -1,4 +1,5 @@
-"""numba intrinsics of the jitted event loop: a software prefetch, an unsigned index, bit casts.
+"""numba intrinsics of the jitted event loop: a software prefetch, an unsigned index, bit casts,
+a vector minimum.
 
 ``prefetch(A, k)`` (``llvm.prefetch``) asks for the cache line of ``A[k]`` (read, high
 locality). The event loop can guess the next event's particle before it needs its rows: the
@@ -19,6 +20,16 @@ N = 1e4 dense +6.3 / +6.4 / +7.2 % (paired, same trajectories).
 ``int_bits(x)`` and ``float_bits(k)`` reinterpret a float64 as an int64 and back (a move, no
 conversion): the event queue keeps block numbers in its float heap array by their bits
 (queue.py).
+
+``first_min16(A, k)`` is (p, m): the minimum m of A[k : k + 16] and the position p of its
+first occurrence, from one 128-byte vector load, a tree of four vector compare-and-selects
+(vminpd) and the trailing zeros of an equality mask: no branch. The event queue's block rescan
+(queue.py, blocks of 16 at N <= 2**18) was a loop of 16 compares and branches; the queue cycle
+at N = 1e4 went 43.5 -> 38.0 ns (bench_kernels) and the dense event loop +2 % (paired). The
+same tree over the 8 children of a heap slot made the queue slower (39 -> 59 ns), both in the
+sift-down and for the runner-up: there the result is the address of the next load, which the
+branchy loop reaches early by predicting its branches, and the children were just written by
+scalar stores, which a wide load cannot take from the store buffer.
 
 This module is inlined into the cached kernels of kernel.py and queue.py, whose caches do not
 see changes here: after editing it, update ``INLINED_SOURCES`` in both (tests/test_md_queue.py
@@ -99,3 +110,51 @@ def float_bits(typingctx, k):
         return builder.bitcast(v, ir.DoubleType())
 
     return sig, codegen
+
+
+
+def _first_min(n):
+    """An intrinsic first_min<n>(arr, k): (position p of the first minimum, minimum) of the n
+    doubles arr[k : k + n], with arr[k + p] the minimum and no element before it equal to it."""
+
+    def codegen(context, builder, signature, args):
+        aryty, idxty = signature.args
+        ary = context.make_array(aryty)(context, builder, args[0])
+        i = context.cast(builder, args[1], idxty, types.intp)
+        i32 = ir.IntType(32)
+        vty = ir.VectorType(ir.DoubleType(), n)
+        keys = builder.load(builder.bitcast(builder.gep(ary.data, [i]), vty.as_pointer()), align=8)
+        # a tree of halves: lo < hi ? lo : hi is one vminpd per level
+        v = keys
+        m = n
+        while m > 1:
+            h = m // 2
+            lo = builder.shuffle_vector(v, v, ir.Constant(ir.VectorType(i32, h), list(range(h))))
+            hi = builder.shuffle_vector(v, v, ir.Constant(ir.VectorType(i32, h),
+                                                          list(range(h, m))))
+            v = builder.select(builder.fcmp_ordered("<", lo, hi), lo, hi)
+            m = h
+        mn = builder.extract_element(v, ir.Constant(i32, 0))
+        # the first lane equal to the minimum: the trailing zeros of the equality mask
+        splat = builder.shuffle_vector(v, v, ir.Constant(ir.VectorType(i32, n), [0] * n))
+        mask = builder.bitcast(builder.fcmp_ordered("==", keys, splat), ir.IntType(n))
+        i64 = ir.IntType(64)
+        cttz = builder.module.declare_intrinsic("llvm.cttz", [i64],
+                                                ir.FunctionType(i64, [i64, ir.IntType(1)]))
+        pos = builder.call(cttz, [builder.zext(mask, i64), ir.Constant(ir.IntType(1), 1)])
+        return context.make_tuple(builder, signature.return_type, [pos, mn])
+
+    def first_min(typingctx, arr, idx):
+        if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.layout == "C"
+                and arr.dtype == types.float64 and isinstance(idx, types.Integer)):
+            return None
+        return types.Tuple((types.int64, types.float64))(arr, idx), codegen
+
+    first_min.__name__ = f"first_min{n}"
+    first_min.__doc__ = _first_min.__doc__.replace("<n>", str(n)).replace(" n\n", f" {n}\n")
+    return intrinsic(first_min)
+
+
+#: (p, m): the first minimum m = arr[k + p] of arr[k : k + 16], without a branch (see
+#: the module docstring); arr[k : k + 16] must lie inside arr (not checked)
+first_min16 = _first_min(16)

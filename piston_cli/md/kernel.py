@@ -79,8 +79,8 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 #: old loop and crashed). Their hashes are recorded here, so changing them changes this file
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
-    "intrinsics.py": "19d2774699344229",
-    "queue.py": "b82d39abe01b297f",
+    "intrinsics.py": "d2da5c9d115accb0",
+    "queue.py": "7357641c50a03837",
     "rules.py": "e0c993b8f885916f",
 }
 

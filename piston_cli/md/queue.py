@@ -39,13 +39,13 @@ import math
 import numpy as np
 from numba import njit
 
-from piston_cli.md.intrinsics import float_bits, int_bits, prefetch, ux
+from piston_cli.md.intrinsics import first_min16, float_bits, int_bits, prefetch, ux
 
 INF = math.inf
 
 #: the hashes of the modules inlined into this module's cached kernels (see kernel.py's table)
 INLINED_SOURCES = {
-    "intrinsics.py": "19d2774699344229",
+    "intrinsics.py": "d2da5c9d115accb0",
 }
 
 #: options of these kernels: no allocation, hence no reference counting (kernel.NO_NRT)
@@ -167,12 +167,18 @@ def _block_scan(b, bsh, et, hb, bt):
     """Recompute the minimum of block b (of 2**bsh particles) from et."""
     lo = b << bsh
     hi = min(lo + (1 << bsh), et.shape[0])
-    m = et[ux(lo)]
-    a = lo
-    for k in range(lo + 1, hi):
-        if et[ux(k)] < m:
-            m = et[ux(k)]
-            a = k
+    if hi - lo == 16:
+        # a vector tree, no branches (intrinsics.first_min16; the lowest index on a tie, as the
+        # loop below)
+        q, m = first_min16(et, ux(lo))
+        a = lo + q
+    else:
+        m = et[ux(lo)]
+        a = lo
+        for k in range(lo + 1, hi):
+            if et[ux(k)] < m:
+                m = et[ux(k)]
+                a = k
     bt[ux(b)] = m
     hb[ux(2 * b + ARG)] = a
 

@@ -21,6 +21,9 @@ N = 1e4 dense +6.3 / +6.4 / +7.2 % (paired, same trajectories).
 conversion): the event queue keeps block numbers in its float heap array by their bits
 (queue.py).
 
+``stack_i64(n)`` is an int64 array of n elements on the stack (the neighbour scans' buffer of
+candidates, simd.py).
+
 ``first_min16(A, k)`` is (p, m): the minimum m of A[k : k + 16] and the position p of its
 first occurrence, from one 128-byte vector load, a tree of four vector compare-and-selects
 (vminpd) and the trailing zeros of an equality mask: no branch. The event queue's block rescan
@@ -39,8 +42,9 @@ prints the new tables).
 from __future__ import annotations
 
 from llvmlite import ir
-from numba.core import types
+from numba.core import cgutils, types
 from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array
 
 
 @intrinsic
@@ -158,3 +162,26 @@ def _first_min(n):
 #: (p, m): the first minimum m = arr[k + p] of arr[k : k + 16], without a branch (see
 #: the module docstring); arr[k : k + 16] must lie inside arr (not checked)
 first_min16 = _first_min(16)
+
+
+@intrinsic
+def stack_i64(typingctx, n):
+    """A 1-d int64 array of n elements (n a literal) on the stack of the compiled function: an
+    alloca in its entry block, so that a loop does not grow the stack. For scratch space in the
+    kernels, which may not allocate (kernel.NO_NRT). Its contents start undefined; it must not
+    outlive the function (it is not returned or stored anywhere)."""
+    if not isinstance(n, types.IntegerLiteral) or n.literal_value <= 0:
+        return None
+    size = n.literal_value
+    aty = types.Array(types.int64, 1, "C")
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        ptr = cgutils.alloca_once(builder, i64, size=ir.Constant(i64, size))
+        ary = context.make_array(aty)(context, builder)
+        populate_array(ary, data=ptr, shape=[ir.Constant(i64, size)],
+                       strides=[ir.Constant(i64, 8)], itemsize=ir.Constant(i64, 8),
+                       meminfo=None)
+        return ary._getvalue()
+
+    return aty(n), codegen

@@ -58,10 +58,11 @@ import types
 import numpy as np
 from numba import njit
 
-from piston_cli.md.intrinsics import prefetch, ux
+from piston_cli.md.intrinsics import prefetch, stack_i64, ux
 from piston_cli.md.queue import (queue_build, queue_next_two, queue_prefetch_block,
                                  queue_runner_up, queue_top, queue_update)
 from piston_cli.md.rules import disk_disk, disk_disk_loss, disk_piston, gap_time, pair_time_below
+from piston_cli.md.simd import ROW_LAYOUT, pair_times4
 
 INF = math.inf
 
@@ -79,9 +80,10 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 #: old loop and crashed). Their hashes are recorded here, so changing them changes this file
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
-    "intrinsics.py": "d2da5c9d115accb0",
-    "queue.py": "7357641c50a03837",
+    "intrinsics.py": "a1c4e347c03dfd92",
+    "queue.py": "ca7d372021591ccf",
     "rules.py": "e0c993b8f885916f",
+    "simd.py": "72beee2b03aecb21",
 }
 
 # ---- per-disk float columns D[i, :] (one 64-byte line: what a neighbour scan reads is here,
@@ -90,6 +92,7 @@ INLINED_SOURCES = {
 #      against their counters without touching their int rows)
 RX, RY, VX, VY, TL, LNK, TLAST, CNT = 0, 1, 2, 3, 4, 5, 6, 7
 ND = 8
+assert ROW_LAYOUT == (RX, RY, VX, VY, TL, ND)  # the vector scan (simd.py) reads rows this way
 # ---- per-disk int columns G[i, :]; column CT is a float (the cached best collision time),
 #      read and written through GF, a float64 view of the same memory (engine: G.view())
 SIDE, CT, CELL, CP, CC = 0, 1, 2, 4, 5
@@ -223,6 +226,38 @@ def _scan_cell(i, j, t, x, y, u, w, sigma2, best, bj, D, DI):
             bj = j
         j = DI[ux(j * ND + LNK)]
     return best, bj
+
+
+#: candidates a full scan collects before it times them four at a time (pair_times4)
+SCAN_BUF = 32
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D):
+    """Best collision of disk i (at (x, y) at time t) with the n disks of buf, four at a time
+    (the last group padded with i itself, which never collides with itself)."""
+    for q in range(n, n + 4):
+        buf[ux(q)] = i
+    for q in range(0, n, 4):
+        tt, lane = pair_times4(D, buf, q, x, y, u, w, t, sigma2, best)
+        if tt < best:
+            best = tt
+            bj = buf[ux(q + lane)]
+    return best, bj
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _buf_cell(buf, n, j, i, t, x, y, u, w, sigma2, best, bj, D, DI):
+    """Append the list of disks starting at j to buf (n used), timing the buffer against disk i
+    whenever it fills up. Returns (n, best, bj)."""
+    while j >= 0:
+        buf[ux(n)] = j
+        n += 1
+        if n == SCAN_BUF:
+            best, bj = _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D)
+            n = 0
+        j = DI[ux(j * ND + LNK)]
+    return n, best, bj
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -443,10 +478,13 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetch
             for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
                 for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
                     prefetch(D, max(head[ux(side), ux(ix * ny + iy)], 0) * ND)
+        buf = stack_i64(36)  # SCAN_BUF + 4 (a literal: the size of a stack buffer)
+        n = 0
         for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
             for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                best, bj = _scan_cell(i, head[ux(side), ux(ix * ny + iy)], t, x, y, u, w, sigma2,
-                                      best, bj, D, DI)
+                n, best, bj = _buf_cell(buf, n, head[ux(side), ux(ix * ny + iy)], i, t, x, y, u,
+                                        w, sigma2, best, bj, D, DI)
+        best, bj = _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D)
         bt = t + best
         bc = int(D[ux(bj * ND + CNT)]) if bj >= 0 else 0
     else:
@@ -461,36 +499,14 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetch
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _scan_cell_pair(k, t, xi, yi, ui, wi, xj, yj, uj, wj, sigma2, best_i, bi, best_j, bj, D, DI):
-    """_scan_cell for two disks i and j at once (both at time t) over the list starting at k, a
-    cell in both neighbourhoods: each candidate's row is read once and tested against both."""
-    while k >= 0:
-        dtk = t - D[ux(k * ND + TL)]
-        vxk = D[ux(k * ND + VX)]
-        vyk = D[ux(k * ND + VY)]
-        xk = D[ux(k * ND + RX)] + vxk * dtk
-        yk = D[ux(k * ND + RY)] + vyk * dtk
-        tt = pair_time_below(xi - xk, yi - yk, ui - vxk, wi - vyk, sigma2, best_i)
-        if tt < best_i:
-            best_i = tt
-            bi = k
-        tt = pair_time_below(xj - xk, yj - yk, uj - vxk, wj - vyk, sigma2, best_j)
-        if tt < best_j:
-            best_j = tt
-            bj = k
-        k = DI[ux(k * ND + LNK)]
-    return best_i, bi, best_j, bj
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def predict_pair(i, j, t, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetched=False):
     """predict(i, t, -1) and predict(j, t, -1) for two disks that just collided (same side, both
     at time t), with one walk over the union of their 3 x 3 neighbourhoods: their cells are at
     most one apart along each axis (a contact is sigma long, a cell at least sigma wide, and
     deferred crossings keep 2 tolerances below the cell's width minus sigma), so the union has
-    9 to 14 cells instead of 18 walks, and a candidate in both neighbourhoods is read once. The
-    same candidates are tested as by two predict calls, hence the same events (up to the order
-    of exact ties)."""
+    9 to 14 cells instead of 18 walks. The walk fills one buffer of candidates per disk, each
+    then timed four at a time (_scan_buf). The same candidates are tested as by two predict
+    calls, hence the same events (up to the order of exact ties)."""
     sigma = P[P_SIGMA]
     sigma2 = sigma * sigma
     side, nx, ny, wx, wy, xi, yi, ui, wi, cxi, cyi = _disk_state(i, D, G, P, Q)
@@ -507,20 +523,34 @@ def predict_pair(i, j, t, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefet
     bi = -1
     best_j = INF
     bj = -1
+    bufi = stack_i64(36)  # SCAN_BUF + 4 (a literal: the size of a stack buffer)
+    bufj = stack_i64(36)
+    ni = 0
+    nj = 0
     for ix in range(ix0, ix1):
         xin_i = abs(ix - cxi) <= 1
         xin_j = abs(ix - cxj) <= 1
         for iy in range(iy0, iy1):
             ci = xin_i and abs(iy - cyi) <= 1
             cj = xin_j and abs(iy - cyj) <= 1
-            k0 = head[ux(side), ux(ix * ny + iy)]
-            if ci and cj:
-                best_i, bi, best_j, bj = _scan_cell_pair(k0, t, xi, yi, ui, wi, xj, yj, uj, wj,
-                                                         sigma2, best_i, bi, best_j, bj, D, DI)
-            elif ci:
-                best_i, bi = _scan_cell(i, k0, t, xi, yi, ui, wi, sigma2, best_i, bi, D, DI)
-            elif cj:
-                best_j, bj = _scan_cell(j, k0, t, xj, yj, uj, wj, sigma2, best_j, bj, D, DI)
+            if not (ci or cj):
+                continue  # a corner of the union, in neither neighbourhood
+            k = head[ux(side), ux(ix * ny + iy)]
+            while k >= 0:
+                # both buffers are written, only the ones the cell is in move on (no branch)
+                bufi[ux(ni)] = k
+                bufj[ux(nj)] = k
+                ni += 1 if ci else 0
+                nj += 1 if cj else 0
+                if ni == SCAN_BUF:
+                    best_i, bi = _scan_buf(bufi, ni, i, t, xi, yi, ui, wi, sigma2, best_i, bi, D)
+                    ni = 0
+                if nj == SCAN_BUF:
+                    best_j, bj = _scan_buf(bufj, nj, j, t, xj, yj, uj, wj, sigma2, best_j, bj, D)
+                    nj = 0
+                k = DI[ux(k * ND + LNK)]
+    best_i, bi = _scan_buf(bufi, ni, i, t, xi, yi, ui, wi, sigma2, best_i, bi, D)
+    best_j, bj = _scan_buf(bufj, nj, j, t, xj, yj, uj, wj, sigma2, best_j, bj, D)
     bci = int(D[ux(bi * ND + CNT)]) if bi >= 0 else 0
     bcj = int(D[ux(bj * ND + CNT)]) if bj >= 0 else 0
     _predict_finish(i, t, t + best_i, bi, bci, side, nx, ny, wx, wy, xi, yi, ui, wi, cxi, cyi, D,

@@ -7,7 +7,9 @@ then each part of an event is called 2 million times on that state for disks in 
 (as the event loop meets them) and its mean cost printed in ns:
 
 * full predict: a disk's new event from the 9 cells around it (the prediction after a collision
-  or a stale event), and its parts: walking the 9 cell lists only, and walking + pair times;
+  or a stale event; its candidates timed four at a time, simd.py), and for comparison two
+  parts of the scalar scan (kernel._scan_cell): walking the 9 cell lists only, and walking +
+  pair times one candidate at a time;
 * partial predict: the prediction after a cell crossing (3 new cells, cached best kept);
 * queue cycle: take the earliest event, give it a later time, restore the queue (every event
   pays one of these), with and without looking up the runner-up block;
@@ -33,21 +35,26 @@ from piston_cli.md.engine import _aligned_zeros
 from piston_cli.md import queue as Qm
 
 CALLS = 2_000_000
+#: the kernels timed here inline the engine's (predict, the queue), and numba's cache would not
+#: see a change there (kernel.INLINED_SOURCES): a cached copy of these timers with the old
+#: predict inlined ran against a new cell layout and crashed (a scratch copy, in an experiment
+#: of the tenth round). They compile in seconds, so they are not cached.
+OPTS = dict(K.NO_NRT, cache=False)
 
 
-@njit(**K.NO_NRT)
+@njit(**OPTS)
 def _full(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
     for i in order:
         K.predict(i, D[i * K.ND + K.TL], -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
 
 
-@njit(**K.NO_NRT)
+@njit(**OPTS)
 def _partial(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
     for i in order:
         K.predict(i, D[i * K.ND + K.TL], i & 3, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=False, inline="always")
 def _cell_of(i, G, Q):
     """Disk i's side, its grid's nx and ny, and its cell's column and row."""
     side = G[i * K.NG + K.SIDE]
@@ -57,7 +64,7 @@ def _cell_of(i, G, Q):
     return side, Q[K.Q_NX + side], ny, cx, c - cx * ny
 
 
-@njit(**K.NO_NRT)
+@njit(**OPTS)
 def _walk(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
     """The 9 cell lists of a full prediction, walked without evaluating the pairs."""
     acc = 0
@@ -72,7 +79,7 @@ def _walk(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
     return acc
 
 
-@njit(**K.NO_NRT)
+@njit(**OPTS)
 def _scan(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
     """The 9 cell lists walked with the pair times (no walls, crossings or writes)."""
     acc = 0
@@ -91,7 +98,7 @@ def _scan(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
     return acc
 
 
-@njit(**K.NO_NRT)
+@njit(**OPTS)
 def _cell_move(order, DI, G, head):
     for i in order:
         c = G[i * K.NG + K.CELL]
@@ -99,7 +106,7 @@ def _cell_move(order, DI, G, head):
         K._cell_insert(i, c, DI, G, head)
 
 
-@njit(**K.NO_NRT)
+@njit(**OPTS)
 def _queue_cycle(n, et, hh, hb, bt, inc, runner_up):
     acc = 0
     for k in range(n):

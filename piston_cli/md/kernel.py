@@ -499,67 +499,6 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetch
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def predict_pair(i, j, t, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetched=False):
-    """predict(i, t, -1) and predict(j, t, -1) for two disks that just collided (same side, both
-    at time t), with one walk over the union of their 3 x 3 neighbourhoods: their cells are at
-    most one apart along each axis (a contact is sigma long, a cell at least sigma wide, and
-    deferred crossings keep 2 tolerances below the cell's width minus sigma), so the union has
-    9 to 14 cells instead of 18 walks. The walk fills one buffer of candidates per disk, each
-    then timed four at a time (_scan_buf). The same candidates are tested as by two predict
-    calls, hence the same events (up to the order of exact ties)."""
-    sigma = P[P_SIGMA]
-    sigma2 = sigma * sigma
-    side, nx, ny, wx, wy, xi, yi, ui, wi, cxi, cyi = _disk_state(i, D, G, P, Q)
-    _, _, _, _, _, xj, yj, uj, wj, cxj, cyj = _disk_state(j, D, G, P, Q)
-    ix0 = max(min(cxi, cxj) - 1, 0)
-    ix1 = min(max(cxi, cxj) + 2, nx)
-    iy0 = max(min(cyi, cyj) - 1, 0)
-    iy1 = min(max(cyi, cyj) + 2, ny)
-    if not prefetched:
-        for ix in range(ix0, ix1):
-            for iy in range(iy0, iy1):
-                prefetch(D, max(head[ux(side), ux(ix * ny + iy)], 0) * ND)
-    best_i = INF
-    bi = -1
-    best_j = INF
-    bj = -1
-    bufi = stack_i64(36)  # SCAN_BUF + 4 (a literal: the size of a stack buffer)
-    bufj = stack_i64(36)
-    ni = 0
-    nj = 0
-    for ix in range(ix0, ix1):
-        xin_i = abs(ix - cxi) <= 1
-        xin_j = abs(ix - cxj) <= 1
-        for iy in range(iy0, iy1):
-            ci = xin_i and abs(iy - cyi) <= 1
-            cj = xin_j and abs(iy - cyj) <= 1
-            if not (ci or cj):
-                continue  # a corner of the union, in neither neighbourhood
-            k = head[ux(side), ux(ix * ny + iy)]
-            while k >= 0:
-                # both buffers are written, only the ones the cell is in move on (no branch)
-                bufi[ux(ni)] = k
-                bufj[ux(nj)] = k
-                ni += 1 if ci else 0
-                nj += 1 if cj else 0
-                if ni == SCAN_BUF:
-                    best_i, bi = _scan_buf(bufi, ni, i, t, xi, yi, ui, wi, sigma2, best_i, bi, D)
-                    ni = 0
-                if nj == SCAN_BUF:
-                    best_j, bj = _scan_buf(bufj, nj, j, t, xj, yj, uj, wj, sigma2, best_j, bj, D)
-                    nj = 0
-                k = DI[ux(k * ND + LNK)]
-    best_i, bi = _scan_buf(bufi, ni, i, t, xi, yi, ui, wi, sigma2, best_i, bi, D)
-    best_j, bj = _scan_buf(bufj, nj, j, t, xj, yj, uj, wj, sigma2, best_j, bj, D)
-    bci = int(D[ux(bi * ND + CNT)]) if bi >= 0 else 0
-    bcj = int(D[ux(bj * ND + CNT)]) if bj >= 0 else 0
-    _predict_finish(i, t, t + best_i, bi, bci, side, nx, ny, wx, wy, xi, yi, ui, wi, cxi, cyi, D,
-                    G, GF, et, EI, bl, bh, P, Q, S, I)
-    _predict_finish(j, t, t + best_j, bj, bcj, side, nx, ny, wx, wy, xj, yj, uj, wj, cxj, cyj, D,
-                    G, GF, et, EI, bl, bh, P, Q, S, I)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def _predict_finish(i, t, bt, bj, bc, side, nx, ny, wx, wy, x, y, u, w, cx, cy, D, G, GF, et, EI,
                     bl, bh, P, Q, S, I):
     """predict's second half: store disk i's best disk-disk candidate (collision at bt with bj,
@@ -1362,10 +1301,12 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         #      heap walk (N = 1e6 +3.2 %, N = 1e4 +3 % within the noise, four and five runs each).
         if lookahead and p2 >= 0:
             _prefetch_first_disks(p2, G[ux(p2 * NG + CELL)], D, G, head, Q)
-        if p2 >= 0:
-            predict_pair(p1, p2, te, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, lookahead)
-        elif p1 >= 0:
-            predict(p1, te, scan1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, lookahead)
+        for k in range(2):
+            idx = p1 if k == 0 else p2
+            if idx < 0:
+                continue
+            predict(idx, te, scan1 if k == 0 else -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S,
+                    I, lookahead)
         # look-ahead: the last stage of the pipeline (below) for the next event as guessed at the
         # end of the last one, issued before the queue updates, whose heap walks at N = 1e6 miss
         # the caches: its requests then overlap with them (+3.9 %, four processes each). Not

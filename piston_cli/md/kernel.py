@@ -42,6 +42,9 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
   is about to walk; above LOOKAHEAD_N disks (Q_LOOKAHEAD) a three-stage pipeline of requests
   over the next three events instead; the deferred crossings of a tick (run_tick) run under a
   three-stage pipeline of their own over the tick's list of disks.
+* A full scan (all 9 cells) walks the lists into a buffer on the stack and then times the
+  candidates four at a time (simd.py: AVX2 lanes, the scalar rule's formulas, no branches); the
+  strip scans of crossings stay scalar (``_scan_cell``).
 * Every array index that is a variable is written ``A[ux(k)]`` (intrinsics.py): an unsigned
   index, which numba does not wrap around (the wrap-around of a signed index adds three
   instructions to each access: 6-7 % of the dense loop). Such an index must be >= 0, which the
@@ -82,7 +85,7 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 INLINED_SOURCES = {
     "intrinsics.py": "a1c4e347c03dfd92",
     "queue.py": "ca7d372021591ccf",
-    "rules.py": "e0c993b8f885916f",
+    "rules.py": "8a89ebd7098d954f",
     "simd.py": "72beee2b03aecb21",
 }
 

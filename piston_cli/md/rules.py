@@ -115,6 +115,9 @@ def pair_time_below(dx, dy, dvx, dvy, sigma2, best):
 
     The root c / (-b + sqrt(disc)) is at least c / (-2 b), so c >= -2 b best rules the pair out
     without a square root or a division (most candidates of a neighbour scan go this way).
+
+    ``simd.pair_times4`` is this function over four candidates at once, with the same
+    operations in the same order (tests/test_md_simd.py checks them bit for bit): change both.
     """
     b = dx * dvx + dy * dvy
     c = dx * dx + dy * dy - sigma2

@@ -4,8 +4,8 @@ a vector minimum.
 ``prefetch(A, k)`` (``llvm.prefetch``) asks for the cache line of ``A[k]`` (read, high
 locality). The event loop can guess the next event's particle before it needs its rows: the
 particle of the runner-up block of the queue (queue.queue_runner_up) is usually the next event,
-so its rows are requested while the current event is processed; a full neighbour scan requests
-the first disk of each of its 9 cells before it walks them. A prefetch has no effect on the
+so its rows are requested while the current event is processed (above kernel.LOOKAHEAD_N, a
+pipeline of requests over the next three events' cells). A prefetch has no effect on the
 results and cannot fault (a prefetch of a bad address is dropped by the CPU), but the callers
 keep the index inside the array anyway.
 

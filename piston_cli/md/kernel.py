@@ -38,8 +38,7 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
 * ``error_model="numpy"``: a float division by zero gives inf (the contact-time formulas rely on
   IEEE semantics) instead of a Python exception check on every division; ``_nrt=False`` (NO_NRT)
   for the kernels that do not allocate: no reference counting in the loop.
-* Software prefetch (intrinsics.py) of the likely next event's rows and of the cells a full scan
-  is about to walk; above LOOKAHEAD_N disks (Q_LOOKAHEAD) a three-stage pipeline of requests
+* Software prefetch (intrinsics.py) of the likely next event's rows; above LOOKAHEAD_N disks (Q_LOOKAHEAD) a three-stage pipeline of requests
   over the next three events instead; the deferred crossings of a tick (run_tick) run under a
   three-stage pipeline of their own over the tick's list of disks.
 * A full scan (all 9 cells) walks the lists into a buffer on the stack and then times the
@@ -83,8 +82,8 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 #: old loop and crashed). Their hashes are recorded here, so changing them changes this file
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
-    "intrinsics.py": "a1c4e347c03dfd92",
-    "queue.py": "ca7d372021591ccf",
+    "intrinsics.py": "3841ab3ff453f8dc",
+    "queue.py": "78417f1aa12c4ca4",
     "rules.py": "8a89ebd7098d954f",
     "simd.py": "72beee2b03aecb21",
 }
@@ -449,12 +448,8 @@ def _defer_schedule(i, t, tc, dirc, tcx, tcy, u, w, side, bl, bh, P, S, I):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetched=False):
+def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
     """New event of disk i, which is at time t (D[i * ND + TL] == t).
-
-    prefetched: the caller already requested the first disks of i's 9 cells (the look-ahead
-    loop does, an event early, for the event's disk and its partner; not for a disk hit by the
-    moving piston, which then goes without), so a full scan does not request them again.
 
     scan = -1: full prediction (all 9 neighbour cells); scan = 0..3: the disk just crossed into
     its cell in direction scan, only the newly adjacent cells are scanned and the cached best
@@ -475,12 +470,8 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I, prefetch
     if scan < 0:
         best = INF
         bj = -1
-        # request the first disk of each of the 9 cells before walking the lists: the loads
-        # then overlap instead of waiting for each other behind the data-dependent loop exits
-        if not prefetched:
-            for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
-                for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                    prefetch(D, max(head[ux(side), ux(ix * ny + iy)], 0) * ND)
+        # (the first disk of each cell was requested before the walk until the tenth round; with
+        # the walk apart from the timing that cost 2-3 %, paired: N = 1e4 dense and dilute)
         buf = stack_i64(36)  # SCAN_BUF + 4 (a literal: the size of a stack buffer)
         n = 0
         for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
@@ -1309,7 +1300,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
             if idx < 0:
                 continue
             predict(idx, te, scan1 if k == 0 else -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S,
-                    I, lookahead)
+                    I)
         # look-ahead: the last stage of the pipeline (below) for the next event as guessed at the
         # end of the last one, issued before the queue updates, whose heap walks at N = 1e6 miss
         # the caches: its requests then overlap with them (+3.9 %, four processes each). Not

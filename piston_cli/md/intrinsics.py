@@ -21,8 +21,8 @@ N = 1e4 dense +6.3 / +6.4 / +7.2 % (paired, same trajectories).
 conversion): the event queue keeps block numbers in its float heap array by their bits
 (queue.py).
 
-``stack_i64(n)`` is an int64 array of n elements on the stack (the neighbour scans' buffer of
-candidates, simd.py).
+``stack_i64(n)`` is an int64 array of n elements on the stack (the buffer in which kernel.py's
+full neighbour scans collect their candidates for simd.py).
 
 ``first_min16(A, k)`` is (p, m): the minimum m of A[k : k + 16] and the position p of its
 first occurrence, from one 128-byte vector load, a tree of four vector compare-and-selects
@@ -116,7 +116,6 @@ def float_bits(typingctx, k):
     return sig, codegen
 
 
-
 def _first_min(n):
     """An intrinsic first_min<n>(arr, k): (position p of the first minimum, minimum) of the n
     doubles arr[k : k + n], with arr[k + p] the minimum and no element before it equal to it."""
@@ -155,7 +154,7 @@ def _first_min(n):
         return types.Tuple((types.int64, types.float64))(arr, idx), codegen
 
     first_min.__name__ = f"first_min{n}"
-    first_min.__doc__ = _first_min.__doc__.replace("<n>", str(n)).replace(" n\n", f" {n}\n")
+    first_min.__doc__ = f"(p, m): the first minimum m = arr[k + p] of arr[k : k + {n}]."
     return intrinsic(first_min)
 
 

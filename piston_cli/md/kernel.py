@@ -82,8 +82,8 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 #: old loop and crashed). Their hashes are recorded here, so changing them changes this file
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
-    "intrinsics.py": "3841ab3ff453f8dc",
-    "queue.py": "78417f1aa12c4ca4",
+    "intrinsics.py": "c0d3cfe537cbef72",
+    "queue.py": "c962ec017272a868",
     "rules.py": "8a89ebd7098d954f",
     "simd.py": "72beee2b03aecb21",
 }
@@ -230,8 +230,11 @@ def _scan_cell(i, j, t, x, y, u, w, sigma2, best, bj, D, DI):
     return best, bj
 
 
-#: candidates a full scan collects before it times them four at a time (pair_times4)
+#: candidates a full scan collects before it times them four at a time (pair_times4); its
+#: buffer, stack_i64(36) in predict, holds SCAN_BUF + 4 (the padding of the last group): the
+#: size must be a literal there, so change both together
 SCAN_BUF = 32
+assert SCAN_BUF % 4 == 0 and SCAN_BUF + 4 <= 36
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -456,6 +459,7 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
     collision (GF[i * NG + CT], G[i * NG + CP], G[i * NG + CC]) is kept.
     """
     sigma = P[P_SIGMA]
+    h = 0.5 * sigma
     sigma2 = sigma * sigma
     side, nx, ny, wx, wy, x, y, u, w, cx, cy = _disk_state(i, D, G, P, Q)
 
@@ -488,17 +492,6 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
         best, bj, bc = _scan_strip(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best,
                                    bj, bc, D, DI, head)
         bt = t + best
-    _predict_finish(i, t, bt, bj, bc, side, nx, ny, wx, wy, x, y, u, w, cx, cy, D, G, GF, et, EI,
-                    bl, bh, P, Q, S, I)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _predict_finish(i, t, bt, bj, bc, side, nx, ny, wx, wy, x, y, u, w, cx, cy, D, G, GF, et, EI,
-                    bl, bh, P, Q, S, I):
-    """predict's second half: store disk i's best disk-disk candidate (collision at bt with bj,
-    whose counter is bc; bj = -1: none), then find the disk's event among it, the walls (and the
-    fixed piston) and its cell crossings, and defer its crossing if it qualifies."""
-    h = 0.5 * P[P_SIGMA]
     if bj >= 0:
         GF[ux(i * NG + CT)] = bt
         G[ux(i * NG + CP)] = bj

@@ -45,7 +45,7 @@ INF = math.inf
 
 #: the hashes of the modules inlined into this module's cached kernels (see kernel.py's table)
 INLINED_SOURCES = {
-    "intrinsics.py": "3841ab3ff453f8dc",
+    "intrinsics.py": "c0d3cfe537cbef72",
 }
 
 #: options of these kernels: no allocation, hence no reference counting (kernel.NO_NRT)

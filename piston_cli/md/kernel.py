@@ -266,6 +266,23 @@ def _buf_cell(buf, n, j, i, t, x, y, u, w, sigma2, best, bj, D, DI):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _buf_cell_first(buf, n, j, i, t, x, y, u, w, sigma2, best, bj, D, DI):
+    """_buf_cell with the list's first disk appended without a branch on whether the cell is
+    empty (a coin flip in a dilute gas): the branch is taken only for a second disk or a full
+    buffer."""
+    buf[ux(n)] = j
+    n += 1 if j >= 0 else 0
+    k = DI[ux(max(j, 0) * ND + LNK)]
+    if (j >= 0 and k >= 0) or n == SCAN_BUF:
+        if n == SCAN_BUF:
+            best, bj = _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D)
+            n = 0
+        if j >= 0:
+            n, best, bj = _buf_cell(buf, n, k, i, t, x, y, u, w, sigma2, best, bj, D, DI)
+    return n, best, bj
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _scan_cell_counted(i, j, t, x, y, u, w, sigma2, best, bj, bc, D, DI):
     """_scan_cell that also returns the counter bc of the best candidate (kept if none of the
     list beats best)."""
@@ -480,8 +497,8 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
         n = 0
         for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
             for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                n, best, bj = _buf_cell(buf, n, head[ux(side), ux(ix * ny + iy)], i, t, x, y, u,
-                                        w, sigma2, best, bj, D, DI)
+                n, best, bj = _buf_cell_first(buf, n, head[ux(side), ux(ix * ny + iy)], i, t, x,
+                                              y, u, w, sigma2, best, bj, D, DI)
         best, bj = _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D)
         bt = t + best
         bc = int(D[ux(bj * ND + CNT)]) if bj >= 0 else 0

@@ -85,6 +85,10 @@ def run(config, output, overrides, model, from_run, at, overwrite, resume, check
 
         cfg, extra = ode_from_run(cfg, from_run, at)
     out = Path(output) if output else runner.default_output(config)
+    if out.exists() and out.resolve() == Path(config).resolve():
+        from piston_cli.errors import OutputError
+
+        raise OutputError(f"{out}: is the configuration file itself; give another output with -o")
     summary = runner.run(
         cfg, out, overwrite=overwrite, resume=resume, quiet=quiet,
         checkpoint_every=checkpoint_every, flush_seconds=flush_every, extra_attrs=extra,
@@ -150,6 +154,10 @@ def compare(runs, output, as_json, eta_collapse, figure, data_dir, seeds):
     if len(runs) < 1:
         raise click.UsageError("give at least one run (two or more to compare), or --figure 3|5")
     data = [read_run(p) for p in runs]
+    for p, d in zip(runs, data):
+        if len(d.time) < 2:
+            raise GranpistonError(f"{p}: holds {len(d.time)} sample(s) (status "
+                                  f"{d.attrs.get('status', '?')}); nothing to compare yet")
     try:
         result = compare_runs(data, list(runs), eta_collapse=eta_collapse)
     except ValueError as exc:

@@ -207,8 +207,9 @@ def _coerce(name: str, kind: str, value: Any) -> Any:
 
 def _positive(name: str, value: float, allow_inf: bool = False) -> None:
     if not value > 0 or (math.isinf(value) and not allow_inf):
-        rng = "(0, inf]" if allow_inf else "(0, inf)"
-        raise ConfigError(f"{name} = {_fmt(value)}: must be positive and finite, allowed range {rng}")
+        if allow_inf:
+            raise ConfigError(f"{name} = {_fmt(value)}: must be positive (or \"inf\"), allowed range (0, inf]")
+        raise ConfigError(f"{name} = {_fmt(value)}: must be positive and finite, allowed range (0, inf)")
 
 
 def _require_range(name: str, value: float, lo: float, hi: float, lo_open=True, hi_open=False):
@@ -263,6 +264,9 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
     for key in ("N1", "N2"):
         if top[key] < 0:
             raise ConfigError(f"{key} = {top[key]}: must be a non-negative integer, allowed range [0, inf)")
+    if top["model"] == "md" and top["N1"] + top["N2"] == 0:
+        raise ConfigError("N1 = N2 = 0: the MD needs at least one disk, allowed range N1 + N2 >= 1 "
+                          "(model = \"ode\" runs an empty box)")
     _require_range("alpha", top["alpha"], 0.0, 1.0, lo_open=True, hi_open=False)
     _positive("M", top["M"], allow_inf=True)
     for key in ("Lx", "Ly", "T1", "T2", "sigma", "m", "t_end"):
@@ -280,7 +284,7 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
     if top["t_start"] > 0.0 and top["model"] != "ode":
         raise ConfigError(f"t_start = {top['t_start']:g}: only the ODE model can start later than t = 0 (MD starts from a fresh gas)")
     if top["seed"] < 0:
-        raise ConfigError(f"seed = {top['seed']}: must be a non-negative integer")
+        raise ConfigError(f"seed = {top['seed']}: must be a non-negative integer, allowed range [0, inf)")
     if top["P2"] is not None:
         _positive("P2", top["P2"])
         if top["N2"] > 0:
@@ -316,7 +320,8 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
         rec["per_decade"] = DEFAULT_PER_DECADE
     _positive("record.t_min", rec["t_min"])
     if rec["per_decade"] is not None and rec["t_min"] >= top["t_end"]:
-        raise ConfigError(f"record.t_min = {rec['t_min']:g}: must be below t_end = {top['t_end']:g}")
+        raise ConfigError(f"record.t_min = {rec['t_min']:g} (the first logarithmic sample time): must be below "
+                          f"t_end = {top['t_end']:g}, allowed range (0, t_end); set record.t_min or record.dt")
     if rec["dt"] is not None and top["t_end"] / rec["dt"] > 1e8:
         raise ConfigError(f"record.dt = {rec['dt']:g}: more than 1e8 samples up to t_end = {top['t_end']:g}; use per_decade")
     for i, t in enumerate(rec["snapshots"]):

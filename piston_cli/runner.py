@@ -114,12 +114,14 @@ class RunSummary:
     def text(self) -> str:
         parts = [f"{self.model.upper()} run {self.status} ({self.stop_reason}) at t = {self.t_final:.6g}"]
         if self.events is not None:
-            if self.compiled:  # the wall time is mostly compilation: a rate would mislead
+            # the counts cover the whole run; after a resume the wall time only this session
+            if self.compiled or self.resumed:  # (or mostly compilation): a rate would mislead
                 parts.append(f"{self.events:,} events, {self.collisions:,} collisions")
             else:
                 rate = self.collisions / self.wall_seconds if self.wall_seconds > 0 else math.inf
                 parts.append(f"{self.events:,} events, {self.collisions:,} collisions ({rate / 1e6:.2f} M/s)")
         parts.append(f"wall {self.wall_seconds:.2f} s"
+                     + (" since the resume" if self.resumed else "")
                      + (" (including the one-off numba compilation; cached for the next runs)" if self.compiled else ""))
         parts.append(f"final X = {self.X:.6g}, T1 = {self.T1:.6g}, T2 = {self.T2:.6g}")
         if self.collapse_time is not None:
@@ -128,7 +130,8 @@ class RunSummary:
         return "; ".join(parts) + "."
 
 
-def _stored_config(out: Path) -> tuple[str, str]:
+def _stored_config(out: Path) -> tuple[str, str, float]:
+    """(config TOML, status, wall seconds of the sessions so far) of an existing output."""
     import h5py
 
     try:
@@ -136,10 +139,11 @@ def _stored_config(out: Path) -> tuple[str, str]:
             p = f["parameters"].attrs
             cfg = p["config"]
             status = p.get("status", "")
+            wall = float(p.get("wall_seconds", 0.0))
     except (OSError, KeyError) as exc:
         raise OutputError(f"{out}: not a granpiston output that can be resumed ({exc})") from None
     decode = lambda v: v.decode() if isinstance(v, bytes) else str(v)
-    return decode(cfg), decode(status)
+    return decode(cfg), decode(status), wall
 
 
 def _config_difference(a: str, b: str) -> str:
@@ -174,8 +178,9 @@ def run(
     config_toml = to_toml(cfg)
     ckpt = checkpoint_path(out)
 
+    wall_before = 0.0  # wall seconds of the sessions before a resume
     if resume:
-        stored, status = _stored_config(out)
+        stored, status, wall_before = _stored_config(out)
         if stored != config_toml:
             raise ConfigError(
                 f"{out}: the configuration differs from the run stored there ({_config_difference(stored, config_toml)}); "
@@ -185,6 +190,7 @@ def run(
             raise _AlreadyDone(out)
         if cfg.model == "ode":
             resume = False  # the ODE is cheap: an unfinished ODE run is simply recomputed
+            wall_before = 0.0
         elif not ckpt.exists():
             raise OutputError(f"{ckpt}: no checkpoint to resume from; rerun with --overwrite")
 
@@ -252,7 +258,8 @@ def run(
                     bar.close()
         reason = result.stop_reason
         status = "interrupted" if reason == "interrupted" else "completed"
-        writer.set_attrs(wall_seconds=time.monotonic() - t_start)
+        # the file's wall time covers every session of the run (a resume adds to it)
+        writer.set_attrs(wall_seconds=wall_before + time.monotonic() - t_start)
         writer.close(status, reason)
     if status == "completed" and ckpt.exists():
         ckpt.unlink()  # a finished run needs no checkpoint
@@ -277,7 +284,7 @@ def run(
     if status == "interrupted":
         exc = RunInterrupted(
             f"interrupted by {control.stop_signal} at t = {summary.t_final:.6g}; output {out} is flushed; "
-            f"continue with: granpiston run CONFIG -o {out} --resume",
+            f"continue with: granpiston run CONFIG -o {out} --resume (and the same --set options, if any)",
         )
         exc.exit_code = 143 if control.stop_signal == "SIGTERM" else 130
         raise exc

@@ -100,6 +100,7 @@ def test_validate_prints_resolved_config(cfgfile):
         (["N1=100000"], "area fraction"),
         (["P2=0.1"], "P2 = 0.1 with N2 = 100"),
         (["N1='many'"], "must be an integer"),
+        (["model='md'", "N1=0", "N2=0"], "N1 = N2 = 0: the MD needs at least one disk"),
     ],
 )
 def test_bad_input_one_line_and_existing_output_untouched(tmp_path, cfgfile, sets, fragment):
@@ -261,3 +262,53 @@ def test_summary_names_compilation_instead_of_a_misleading_rate():
     assert "(1.50 M/s)" in warm and "compilation" not in warm
     assert "M/s" not in cold and "numba compilation" in cold
     assert "3,000,000 collisions" in cold and "final X = 50" in cold
+
+
+def test_summary_of_a_resumed_run_gives_no_rate():
+    from piston_cli.runner import RunSummary
+
+    kw = dict(out=Path("x.h5"), model="md", status="completed", stop_reason="t_end", t_final=1e7,
+              wall_seconds=2.0, X=50.0, T1=1e-8, T2=1e-8, events=4_000_000, collisions=3_000_000)
+    text = RunSummary(**kw, resumed=True).text()
+    # the counts are the whole run's, the wall time this session's: their ratio is no rate
+    assert "M/s" not in text and "wall 2.00 s since the resume" in text
+
+
+def test_output_that_is_the_config_is_refused(tmp_path, cfgfile):
+    before = digest(cfgfile)
+    r = invoke("run", cfgfile, "-o", cfgfile, "--overwrite")
+    assert_one_line_error(r, "is the configuration file itself")
+    assert r.exit_code == 3 and digest(cfgfile) == before
+
+
+def _empty_run(path):
+    """An output as a run killed before its first flush leaves it: no samples, status running."""
+    from piston_cli.io.h5md import H5MDWriter
+    from piston_cli.runner import ODE_OBSERVABLES
+
+    w = H5MDWriter(path, observables=ODE_OBSERVABLES, config_toml=ODE_CFG, seed=0, version="test")
+    w.set_status("running", "")
+    w.close()
+    return path
+
+
+def test_quicklook_writes_only_the_format_asked_for(tmp_path, cfgfile):
+    out = tmp_path / "r.h5"
+    assert invoke("run", cfgfile, "-o", out).exit_code == 0
+    png = tmp_path / "q.png"
+    png.write_bytes(b"an unrelated figure")
+    r = invoke("plot", out, "-o", tmp_path / "q.pdf")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "q.pdf").read_bytes()[:4] == b"%PDF" and png.read_bytes() == b"an unrelated figure"
+    r = invoke("plot", out, "-o", tmp_path / "q.svg")
+    assert_one_line_error(r, "unknown figure format '.svg'")
+    assert r.exit_code == 3 and not (tmp_path / "q.svg").exists()
+
+
+def test_plot_and_compare_of_a_run_without_samples(tmp_path, cfgfile):
+    good = tmp_path / "good.h5"
+    assert invoke("run", cfgfile, "-o", good).exit_code == 0
+    empty = _empty_run(tmp_path / "empty.h5")
+    assert_one_line_error(invoke("plot", empty), "holds no samples yet (status running)")
+    for pair in ((empty, good), (good, empty)):
+        assert_one_line_error(invoke("compare", *pair), "empty.h5: holds 0 sample(s)")

@@ -45,6 +45,19 @@ def test_known_deviations():
     assert "deviations from a" in format_table(res)
 
 
+def test_another_scene_is_named():
+    t = np.concatenate([[0.0], np.geomspace(1.0, 1e6, 61)])
+    T = 1.0 / (1 + t / 100.0) ** 2
+    a = fake(50 + 0 * t, T, T, t)
+    same = fake(50 + 0 * t, T, T, t, model="md", seed=3)  # another model and seed: the same scene
+    other = fake(50 + 0 * t, T, T, t, N1=50, N2=50, alpha=0.9)
+    res = compare_runs([a, same, other], ["a", "same", "other"])
+    assert [d["scene_differs"] for d in res["deviations"]] == [(), ("N1", "N2", "alpha")]
+    table = format_table(res)
+    assert "note: other is another scene than a (N1, N2, alpha differ)" in table
+    assert "note: same" not in table
+
+
 def test_rms_of_a_sine_and_common_range():
     t = np.concatenate([[0.0], np.geomspace(1.0, 1e4, 20001)])
     u = np.log(t[1:])

@@ -46,6 +46,7 @@ class Deviation:
     T2_rel_rms: float | None
     same_collapse_side: bool | None
     collapse_time_ratio: float | None  # t_c(b) / t_c(a)
+    scene_differs: tuple[str, ...] = ()  # scene parameters that differ from the reference's
 
 
 def common_grid(runs, n=N_GRID):
@@ -96,6 +97,17 @@ def run_info(r, name: str, eta_collapse=0.5, wall_distance=None) -> RunInfo:
     )
 
 
+#: the parameters of a scene (a model's or a seed's choice is not a different scene)
+SCENE_KEYS = ("N1", "N2", "alpha", "M", "Lx", "Ly", "T1", "T2", "x0", "v0", "sigma", "m", "P2")
+
+
+def scene_difference(a, b) -> tuple[str, ...]:
+    """The scene parameters in which runs a and b differ: a comparison across different scenes
+    measures the scenes' difference, not the models'."""
+    ca, cb = _scene(a), _scene(b)
+    return tuple(k for k in SCENE_KEYS if ca.get(k) != cb.get(k))
+
+
 def deviation(a, b, name: str, info_a: RunInfo, info_b: RunInfo, grid=None) -> Deviation:
     g = common_grid([a, b]) if grid is None else grid
     dx = _interp(b, "piston/position", g) - _interp(a, "piston/position", g)
@@ -109,7 +121,8 @@ def deviation(a, b, name: str, info_a: RunInfo, info_b: RunInfo, grid=None) -> D
             ratio = info_b.collapse_time / info_a.collapse_time
     return Deviation(name=name, t_from=float(g[0]), t_to=float(g[-1]), x_max=float(np.max(np.abs(dx))),
                      x_rms=float(np.sqrt(np.mean(dx * dx))), T1_rel_max=t1[0], T1_rel_rms=t1[1],
-                     T2_rel_max=t2[0], T2_rel_rms=t2[1], same_collapse_side=same, collapse_time_ratio=ratio)
+                     T2_rel_max=t2[0], T2_rel_rms=t2[1], same_collapse_side=same, collapse_time_ratio=ratio,
+                     scene_differs=scene_difference(a, b))
 
 
 def compare_runs(runs, names, eta_collapse=0.5, wall_distance=None) -> dict:
@@ -146,4 +159,8 @@ def format_table(result: dict) -> str:
                 f"  {d['name'][-28:]:<28} {rng:>21} {_f(d['x_max']):>9} {_f(d['x_rms']):>9} {_f(d['T1_rel_rms']):>10} "
                 f"{_f(d['T2_rel_rms']):>10} {_f(d['same_collapse_side']):>9} {_f(d['collapse_time_ratio']):>9}"
             )
+        for d in result["deviations"]:
+            if d["scene_differs"]:
+                lines.append(f"note: {d['name']} is another scene than {result['reference']} "
+                             f"({', '.join(d['scene_differs'])} differ)")
     return "\n".join(lines)

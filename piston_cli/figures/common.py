@@ -60,21 +60,26 @@ def provenance(inputs: Iterable[str | Path] = (), config_hashes: Mapping[str, st
     }
 
 
-def save(fig, out_dir: str | Path, stem: str, prov: dict) -> list[Path]:
-    """Write ``out_dir/stem.pdf`` and ``out_dir/stem.png`` with the provenance record; close fig."""
+def save(fig, out_dir: str | Path, stem: str, prov: dict, formats=("pdf", "png")) -> list[Path]:
+    """Write ``out_dir/stem.pdf`` and ``out_dir/stem.png`` (or only those of ``formats``) with
+    the provenance record; close fig."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     record = json.dumps(prov, sort_keys=True, separators=(",", ":"))
     line = (f"granpiston {prov.get('version', __version__)} {prov.get('figure', stem)}; configs "
             + ", ".join(f"{k}={v}" for k, v in prov.get("config_hashes", {}).items()))
     title = f"granpiston {prov.get('figure') or stem}"
-    pdf, png = out_dir / f"{stem}.pdf", out_dir / f"{stem}.png"
-    fig.savefig(pdf, metadata={"Title": title, "Creator": f"granpiston {__version__}",
-                               "Subject": line, "Keywords": record})
-    fig.savefig(png, metadata={"Title": title, "Software": f"granpiston {__version__}",
-                               "Description": line, PROVENANCE_KEY: record})
+    written = []
+    if "pdf" in formats:
+        written.append(out_dir / f"{stem}.pdf")
+        fig.savefig(written[-1], metadata={"Title": title, "Creator": f"granpiston {__version__}",
+                                           "Subject": line, "Keywords": record})
+    if "png" in formats:
+        written.append(out_dir / f"{stem}.png")
+        fig.savefig(written[-1], metadata={"Title": title, "Software": f"granpiston {__version__}",
+                                           "Description": line, PROVENANCE_KEY: record})
     plt.close(fig)
-    return [pdf, png]
+    return written
 
 
 def read_png_text(path: str | Path) -> dict[str, str]:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from piston_cli.errors import GranpistonError, OutputError
 from piston_cli.figures import common
 
 
@@ -40,7 +41,14 @@ def plot_run(path, out=None) -> list[Path]:
 
     path = Path(path)
     out = Path(out) if out is not None else path.with_suffix(".png")
+    fmt = out.suffix.lower().lstrip(".")
+    if fmt not in ("pdf", "png"):
+        raise OutputError(f"{out}: unknown figure format {out.suffix or '(none)'!r}; the quick "
+                              "look writes .pdf or .png")
     d = read_run(path)
+    if len(d.time) == 0:
+        raise GranpistonError(f"{path}: holds no samples yet (status {d.attrs.get('status', '?')}); "
+                              "nothing to plot")
     cfg = tomllib.loads(d.config_toml) if d.config_toml else {}
     t = d.time
     x = d.obs.get("piston/position")
@@ -92,9 +100,5 @@ def plot_run(path, out=None) -> list[Path]:
             pass
         out.parent.mkdir(parents=True, exist_ok=True)
         stem_dir, stem = out.parent, out.stem
-        written = common.save(fig, stem_dir, stem, prov)
-    keep = [p for p in written if p.suffix == out.suffix.lower()] or written
-    for p in written:
-        if p not in keep:
-            p.unlink()
-    return keep
+        # only the format asked for: the other file of that name, if any, is not ours to replace
+        return common.save(fig, stem_dir, stem, prov, formats=(fmt,))

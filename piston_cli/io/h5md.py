@@ -86,6 +86,20 @@ __all__ = [
 STATUSES = ("running", "completed", "interrupted", "failed")
 LIBVER = ("earliest", "v110")
 CREATOR = "granpiston"
+
+
+def default_author() -> str:
+    """The H5MD author (the person who ran the program; the program is the creator):
+    $GRANPISTON_AUTHOR, else the login name."""
+    name = os.environ.get("GRANPISTON_AUTHOR", "").strip()
+    if name:
+        return name
+    try:
+        import getpass
+
+        return getpass.getuser()
+    except Exception:  # no login name (some containers)
+        return "unknown"
 H5MD_VERSION = np.array([1, 1], dtype=np.int32)
 
 #: target size in bytes of one chunk of an observable or snapshot dataset
@@ -338,7 +352,7 @@ class H5MDWriter:
         config_toml: str,
         seed: int,
         version: str,
-        author: str = "granpiston",
+        author: str | None = None,
         box=None,
         species=None,
         snapshot_velocities: bool = False,
@@ -399,7 +413,7 @@ class H5MDWriter:
         self._file = f
         h5md = f.create_group("h5md")
         h5md.attrs["version"] = H5MD_VERSION
-        f.create_group("h5md/author").attrs["name"] = str(author)
+        f.create_group("h5md/author").attrs["name"] = str(author if author is not None else default_author())
         creator = f.create_group("h5md/creator")
         creator.attrs["name"] = CREATOR
         creator.attrs["version"] = str(version)

@@ -526,7 +526,7 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
                 write_checkpoint(checkpoint_path, last_sync, _header(cfg, False))
                 last_ckpt = time.monotonic()
         elif status not in (K.ST_BUDGET, K.ST_BUFFER):
-            return _finish(eng, status, writer, checkpoint_path, wall0)
+            return _finish(eng, status, writer, wall0)
         now = time.monotonic()
         if now - last_report >= REPORT_SECONDS:
             if now > rate_wall:
@@ -557,7 +557,7 @@ def _attrs(eng: _Engine, writer, reason: str) -> None:
     )
 
 
-def _finish(eng: _Engine, status: int, writer, checkpoint_path: Path, wall0: float) -> MdResult:
+def _finish(eng: _Engine, status: int, writer, wall0: float) -> MdResult:
     reason = _STATUS_REASON[status]
     S, I = eng.S, eng.I
     if status != K.ST_END:
@@ -584,7 +584,10 @@ def _finish(eng: _Engine, status: int, writer, checkpoint_path: Path, wall0: flo
     _attrs(eng, writer, reason)
     writer.flush()
     eng.advance_all()
-    write_checkpoint(checkpoint_path, eng.sync_arrays(), _header(eng.cfg, True, reason))
+    # no final checkpoint: the runner deletes the checkpoint of a finished run, and a crash
+    # before it marks the file completed resumes from the last checkpoint to the same bits (a
+    # final one cost two fsync'd writes, ~5 ms, 1-4 % of a fig. 1 or benchmark run; checkpoints
+    # of older versions marked "finished" are still honoured above)
     return _result(eng, reason, wall0, stall=status == K.ST_STALL)
 
 

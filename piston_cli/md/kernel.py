@@ -273,12 +273,18 @@ def _buf_cell_first(buf, n, j, i, t, x, y, u, w, sigma2, best, bj, D, DI):
     buf[ux(n)] = j
     n += 1 if j >= 0 else 0
     k = DI[ux(max(j, 0) * ND + LNK)]
-    if (j >= 0 and k >= 0) or n == SCAN_BUF:
-        if n == SCAN_BUF:
-            best, bj = _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D)
-            n = 0
-        if j >= 0:
-            n, best, bj = _buf_cell(buf, n, k, i, t, x, y, u, w, sigma2, best, bj, D, DI)
+    if (j >= 0 and k >= 0) or n == SCAN_BUF:  # (then j >= 0: n grew)
+        # the rest of the list; one call site of the vector timing, which the loop inlines (a
+        # second one cost the cold run ~15 s of compile)
+        while True:
+            if n == SCAN_BUF:
+                best, bj = _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D)
+                n = 0
+            if k < 0:
+                break
+            buf[ux(n)] = k
+            n += 1
+            k = DI[ux(k * ND + LNK)]
     return n, best, bj
 
 

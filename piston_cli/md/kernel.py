@@ -254,28 +254,16 @@ def _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D):
 @njit(cache=True, inline="always", error_model="numpy")
 def _buf_cell(buf, n, j, i, t, x, y, u, w, sigma2, best, bj, D, DI):
     """Append the list of disks starting at j to buf (n used), timing the buffer against disk i
-    whenever it fills up. Returns (n, best, bj)."""
-    while j >= 0:
-        buf[ux(n)] = j
-        n += 1
-        if n == SCAN_BUF:
-            best, bj = _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D)
-            n = 0
-        j = DI[ux(j * ND + LNK)]
-    return n, best, bj
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _buf_cell_first(buf, n, j, i, t, x, y, u, w, sigma2, best, bj, D, DI):
-    """_buf_cell with the list's first disk appended without a branch on whether the cell is
-    empty (a coin flip in a dilute gas): the branch is taken only for a second disk or a full
-    buffer."""
+    whenever it fills up. Returns (n, best, bj). The first disk goes in without a branch on
+    whether the cell is empty (a coin flip in a dilute gas: 67 % of its cells are; eleventh
+    round, dilute +2-6 %, dense +3-4 %, N = 1e6 +8 %): the branch is taken only for a second
+    disk or a full buffer. (An empty cell reads disk 0's link: N >= 1, config.py.)"""
     buf[ux(n)] = j
     n += 1 if j >= 0 else 0
     k = DI[ux(max(j, 0) * ND + LNK)]
     if (j >= 0 and k >= 0) or n == SCAN_BUF:  # (then j >= 0: n grew)
-        # the rest of the list; one call site of the vector timing, which the loop inlines (a
-        # second one cost the cold run ~15 s of compile)
+        # the rest of the list, with the one call site of the vector timing here (every call
+        # site is a copy inlined into the loop: compile time)
         while True:
             if n == SCAN_BUF:
                 best, bj = _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D)
@@ -503,8 +491,8 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
         n = 0
         for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
             for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                n, best, bj = _buf_cell_first(buf, n, head[ux(side), ux(ix * ny + iy)], i, t, x,
-                                              y, u, w, sigma2, best, bj, D, DI)
+                n, best, bj = _buf_cell(buf, n, head[ux(side), ux(ix * ny + iy)], i, t, x, y, u,
+                                        w, sigma2, best, bj, D, DI)
         best, bj = _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D)
         bt = t + best
         bc = int(D[ux(bj * ND + CNT)]) if bj >= 0 else 0

@@ -85,10 +85,13 @@ def run(config, output, overrides, model, from_run, at, overwrite, resume, check
 
         cfg, extra = ode_from_run(cfg, from_run, at)
     out = Path(output) if output else runner.default_output(config)
-    if out.exists() and out.resolve() == Path(config).resolve():
+    if out.exists():
         from piston_cli.errors import OutputError
 
-        raise OutputError(f"{out}: is the configuration file itself; give another output with -o")
+        if out.resolve() == Path(config).resolve():
+            raise OutputError(f"{out}: is the configuration file itself; give another output with -o")
+        if from_run is not None and out.resolve() == Path(from_run).resolve():
+            raise OutputError(f"{out}: is the run given to --from; give another output with -o")
     summary = runner.run(
         cfg, out, overwrite=overwrite, resume=resume, quiet=quiet,
         checkpoint_every=checkpoint_every, flush_seconds=flush_every, extra_attrs=extra,
@@ -153,6 +156,11 @@ def compare(runs, output, as_json, eta_collapse, figure, data_dir, seeds):
 
     if len(runs) < 1:
         raise click.UsageError("give at least one run (two or more to compare), or --figure 3|5")
+    if output and Path(output).suffix.lower() not in (".pdf", ".png", ".svg"):
+        from piston_cli.errors import OutputError
+
+        raise OutputError(f"{output}: unknown figure format {Path(output).suffix or '(none)'!r}; "
+                          "compare writes .pdf, .png or .svg")
     data = [read_run(p) for p in runs]
     for p, d in zip(runs, data):
         if len(d.time) < 2:

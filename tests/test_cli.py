@@ -303,6 +303,20 @@ def test_quicklook_writes_only_the_format_asked_for(tmp_path, cfgfile):
     r = invoke("plot", out, "-o", tmp_path / "q.svg")
     assert_one_line_error(r, "unknown figure format '.svg'")
     assert r.exit_code == 3 and not (tmp_path / "q.svg").exists()
+    r = invoke("plot", out, "-o", tmp_path / "Q.PNG")  # the name as given
+    assert r.exit_code == 0 and (tmp_path / "Q.PNG").read_bytes()[:4] == b"\x89PNG"
+    r = invoke("compare", out, out, "-o", tmp_path / "c.h5")
+    assert_one_line_error(r, "unknown figure format '.h5'")
+    assert r.exit_code == 3 and not (tmp_path / "c.h5").exists()
+
+
+def test_output_that_is_the_from_run_is_refused(tmp_path, cfgfile):
+    src = tmp_path / "src.h5"
+    assert invoke("run", cfgfile, "-o", src).exit_code == 0
+    before = digest(src)
+    r = invoke("run", cfgfile, "--from", src, "--at", "100", "-o", src, "--overwrite")
+    assert_one_line_error(r, "is the run given to --from")
+    assert r.exit_code == 3 and digest(src) == before
 
 
 def test_plot_and_compare_of_a_run_without_samples(tmp_path, cfgfile):

@@ -51,11 +51,14 @@ def test_another_scene_is_named():
     a = fake(50 + 0 * t, T, T, t)
     same = fake(50 + 0 * t, T, T, t, model="md", seed=3)  # another model and seed: the same scene
     other = fake(50 + 0 * t, T, T, t, N1=50, N2=50, alpha=0.9)
-    res = compare_runs([a, same, other], ["a", "same", "other"])
-    assert [d["scene_differs"] for d in res["deviations"]] == [(), ("N1", "N2", "alpha")]
+    hot = fake(50 + 0 * t, T, T, t, x0=41.0)  # another start: another scene
+    handoff = fake(50 + 0 * t, T, T, t, x0=41.0, v0=0.01)  # an ODE started from a's state
+    handoff.attrs = {**handoff.attrs, "from_run": "a.h5"}
+    res = compare_runs([a, same, other, hot, handoff], ["a", "same", "other", "hot", "handoff"])
+    assert [d["scene_differs"] for d in res["deviations"]] == [(), ("N1", "N2", "alpha"), ("x0",), ()]
     table = format_table(res)
     assert "note: other is another scene than a (N1, N2, alpha differ)" in table
-    assert "note: same" not in table
+    assert "note: same" not in table and "note: handoff" not in table
 
 
 def test_rms_of_a_sine_and_common_range():

@@ -83,6 +83,23 @@ def test_resume_twice_and_block_size_independence(tmp_path, monkeypatch):
     assert_same(wa, wb)
 
 
+@pytest.mark.parametrize("stop", [{}, {"max_events": 5_000}])
+def test_resume_of_a_finished_run_not_yet_marked_completed(tmp_path, stop):
+    """A crash after the run's end but before the runner marks the file completed: a finished
+    run writes no final checkpoint, so the resume reruns from the last one and gives the same
+    samples and frames (with a stop before t_end, its extra sample at the stop time too)."""
+    cfg = small_cfg(stop=stop) if stop else small_cfg()
+    ra, wa = run_in_memory(cfg)
+    wb = MemoryWriter()
+    rb1, _ = run_in_memory(cfg, checkpoint_dir=tmp_path, writer=wb)
+    assert rb1.stop_reason == ra.stop_reason == ("max_events" if stop else "t_end")
+    assert (tmp_path / "run.ckpt.npz").exists()  # the run's last checkpoint, not a final one
+    rb2, _ = run_in_memory(cfg, checkpoint_dir=tmp_path, resume=True, writer=wb)
+    assert rb2.stop_reason == ra.stop_reason
+    assert_same(wa, wb)
+    assert (rb2.events, rb2.collisions, rb2.X, rb2.T1) == (ra.events, ra.collisions, ra.X, ra.T1)
+
+
 def test_resume_refuses_other_config(tmp_path):
     cfg = small_cfg(t_end=20.0)
     run_in_memory(cfg, checkpoint_dir=tmp_path)

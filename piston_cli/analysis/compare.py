@@ -97,15 +97,21 @@ def run_info(r, name: str, eta_collapse=0.5, wall_distance=None) -> RunInfo:
     )
 
 
-#: the parameters of a scene (a model's or a seed's choice is not a different scene)
-SCENE_KEYS = ("N1", "N2", "alpha", "M", "Lx", "Ly", "T1", "T2", "x0", "v0", "sigma", "m", "P2")
+#: the parameters of a scene (a model's or a seed's choice is not a different scene), and those
+#: of its initial state, which an ODE started from a run (--from/--at) takes from that run
+SCENE_KEYS = ("N1", "N2", "alpha", "M", "Lx", "Ly", "sigma", "m", "P2")
+START_KEYS = ("T1", "T2", "x0", "v0")
 
 
 def scene_difference(a, b) -> tuple[str, ...]:
     """The scene parameters in which runs a and b differ: a comparison across different scenes
-    measures the scenes' difference, not the models'."""
+    measures the scenes' difference, not the models'. (The initial state counts unless one run
+    started from a recorded run's state.)"""
     ca, cb = _scene(a), _scene(b)
-    return tuple(k for k in SCENE_KEYS if ca.get(k) != cb.get(k))
+    keys = SCENE_KEYS
+    if not any("from_run" in r.attrs for r in (a, b)):
+        keys = SCENE_KEYS[:6] + START_KEYS + SCENE_KEYS[6:]
+    return tuple(k for k in keys if ca.get(k) != cb.get(k))
 
 
 def deviation(a, b, name: str, info_a: RunInfo, info_b: RunInfo, grid=None) -> Deviation:

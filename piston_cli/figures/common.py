@@ -60,9 +60,10 @@ def provenance(inputs: Iterable[str | Path] = (), config_hashes: Mapping[str, st
     }
 
 
-def save(fig, out_dir: str | Path, stem: str, prov: dict, formats=("pdf", "png")) -> list[Path]:
-    """Write ``out_dir/stem.pdf`` and ``out_dir/stem.png`` (or only those of ``formats``) with
-    the provenance record; close fig."""
+def save(fig, out_dir: str | Path, stem: str, prov: dict, formats=("pdf", "png"),
+         path: Path | None = None) -> list[Path]:
+    """Write ``out_dir/stem.pdf`` and ``out_dir/stem.png`` (or only those of ``formats``; with
+    ``path``, the one format to that file) with the provenance record; close fig."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     record = json.dumps(prov, sort_keys=True, separators=(",", ":"))
@@ -70,12 +71,14 @@ def save(fig, out_dir: str | Path, stem: str, prov: dict, formats=("pdf", "png")
             + ", ".join(f"{k}={v}" for k, v in prov.get("config_hashes", {}).items()))
     title = f"granpiston {prov.get('figure') or stem}"
     written = []
+    named = {f: (path if path is not None and len(formats) == 1 else out_dir / f"{stem}.{f}")
+             for f in formats}
     if "pdf" in formats:
-        written.append(out_dir / f"{stem}.pdf")
+        written.append(named["pdf"])
         fig.savefig(written[-1], metadata={"Title": title, "Creator": f"granpiston {__version__}",
                                            "Subject": line, "Keywords": record})
     if "png" in formats:
-        written.append(out_dir / f"{stem}.png")
+        written.append(named["png"])
         fig.savefig(written[-1], metadata={"Title": title, "Software": f"granpiston {__version__}",
                                            "Description": line, PROVENANCE_KEY: record})
     plt.close(fig)

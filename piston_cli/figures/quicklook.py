@@ -101,4 +101,4 @@ def plot_run(path, out=None) -> list[Path]:
         out.parent.mkdir(parents=True, exist_ok=True)
         stem_dir, stem = out.parent, out.stem
         # only the format asked for: the other file of that name, if any, is not ours to replace
-        return common.save(fig, stem_dir, stem, prov, formats=(fmt,))
+        return common.save(fig, stem_dir, stem, prov, formats=(fmt,), path=out)

@@ -257,7 +257,8 @@ def _buf_cell(buf, n, j, i, t, x, y, u, w, sigma2, best, bj, D, DI):
     whenever it fills up. Returns (n, best, bj). The first disk goes in without a branch on
     whether the cell is empty (a coin flip in a dilute gas: 67 % of its cells are; eleventh
     round, dilute +2-6 %, dense +3-4 %, N = 1e6 +8 %): the branch is taken only for a second
-    disk or a full buffer. (An empty cell reads disk 0's link: N >= 1, config.py.)"""
+    disk or a full buffer. (An empty cell reads disk 0's link, harmlessly: predict runs only
+    for a disk, so there is one.)"""
     buf[ux(n)] = j
     n += 1 if j >= 0 else 0
     k = DI[ux(max(j, 0) * ND + LNK)]

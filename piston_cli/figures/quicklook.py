@@ -44,7 +44,7 @@ def plot_run(path, out=None) -> list[Path]:
     fmt = out.suffix.lower().lstrip(".")
     if fmt not in ("pdf", "png"):
         raise OutputError(f"{out}: unknown figure format {out.suffix or '(none)'!r}; the quick "
-                              "look writes .pdf or .png")
+                          "look writes .pdf or .png")
     d = read_run(path)
     if len(d.time) == 0:
         raise GranpistonError(f"{path}: holds no samples yet (status {d.attrs.get('status', '?')}); "

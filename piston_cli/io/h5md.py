@@ -87,6 +87,12 @@ STATUSES = ("running", "completed", "interrupted", "failed")
 LIBVER = ("earliest", "v110")
 CREATOR = "granpiston"
 
+H5MD_VERSION = np.array([1, 1], dtype=np.int32)
+
+#: target size in bytes of one chunk of an observable or snapshot dataset
+_CHUNK_BYTES = 1 << 16
+_PARTICLES = "particles/disks"
+
 
 def default_author() -> str:
     """The H5MD author (the person who ran the program; the program is the creator):
@@ -100,11 +106,6 @@ def default_author() -> str:
         return getpass.getuser()
     except Exception:  # no login name (some containers)
         return "unknown"
-H5MD_VERSION = np.array([1, 1], dtype=np.int32)
-
-#: target size in bytes of one chunk of an observable or snapshot dataset
-_CHUNK_BYTES = 1 << 16
-_PARTICLES = "particles/disks"
 
 
 def _chunk_rows(row_bytes: int, max_rows: int) -> int:

@@ -586,7 +586,7 @@ def _finish(eng: _Engine, status: int, writer, wall0: float) -> MdResult:
     eng.advance_all()
     # no final checkpoint: the runner deletes the checkpoint of a finished run, and a crash
     # before it marks the file completed resumes from the last checkpoint to the same bits (a
-    # final one cost two fsync'd writes, ~5 ms, 1-4 % of a fig. 1 or benchmark run; checkpoints
+    # final one cost two fsync'd writes, ~5 ms, 2 % of a fig. 1 run; checkpoints
     # of older versions marked "finished" are still honoured above)
     return _result(eng, reason, wall0, stall=status == K.ST_STALL)
 

@@ -156,11 +156,10 @@ def compare(runs, output, as_json, eta_collapse, figure, data_dir, seeds):
 
     if len(runs) < 1:
         raise click.UsageError("give at least one run (two or more to compare), or --figure 3|5")
-    if output and Path(output).suffix.lower() not in (".pdf", ".png", ".svg"):
-        from piston_cli.errors import OutputError
+    if output:
+        from piston_cli.figures.common import figure_format
 
-        raise OutputError(f"{output}: unknown figure format {Path(output).suffix or '(none)'!r}; "
-                          "compare writes .pdf, .png or .svg")
+        figure_format(output, ("pdf", "png", "svg"), "compare")
     data = [read_run(p) for p in runs]
     for p, d in zip(runs, data):
         if len(d.time) < 2:
@@ -193,9 +192,7 @@ def plot(run_file, figure, data_dir, output, seeds):
         raise click.UsageError("give either RUN.h5 (quick look) or --figure N|all")
     if run_file is not None:
         from piston_cli.figures.quicklook import plot_run
-        from piston_cli.io.h5md import read_run
 
-        read_run(run_file)  # a clear one-line error for a missing or foreign file
         out = Path(output) if output else Path(run_file).with_suffix(".png")
         written = plot_run(run_file, out)
         for p in written if isinstance(written, (list, tuple)) else [written]:

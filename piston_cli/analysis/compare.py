@@ -108,9 +108,8 @@ def scene_difference(a, b) -> tuple[str, ...]:
     measures the scenes' difference, not the models'. (The initial state counts unless one run
     started from a recorded run's state.)"""
     ca, cb = _scene(a), _scene(b)
-    keys = SCENE_KEYS
-    if not any("from_run" in r.attrs for r in (a, b)):
-        keys = SCENE_KEYS[:6] + START_KEYS + SCENE_KEYS[6:]
+    handoff = any("from_run" in r.attrs for r in (a, b))
+    keys = SCENE_KEYS if handoff else SCENE_KEYS + START_KEYS
     return tuple(k for k in keys if ca.get(k) != cb.get(k))
 
 

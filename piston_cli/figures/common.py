@@ -60,6 +60,19 @@ def provenance(inputs: Iterable[str | Path] = (), config_hashes: Mapping[str, st
     }
 
 
+def figure_format(out: str | Path, allowed: tuple[str, ...], who: str) -> str:
+    """The format of figure file ``out`` from its suffix (lower case, no dot), if ``who`` (a
+    command) writes it; else an OutputError (exit 3) before any work is done."""
+    from piston_cli.errors import OutputError
+
+    out = Path(out)
+    fmt = out.suffix.lower().lstrip(".")
+    if fmt not in allowed:
+        raise OutputError(f"{out}: unknown figure format {out.suffix or '(none)'!r}; {who} writes "
+                          + ", ".join(f".{a}" for a in allowed))
+    return fmt
+
+
 def save(fig, out_dir: str | Path, stem: str, prov: dict, formats=("pdf", "png"),
          path: Path | None = None) -> list[Path]:
     """Write ``out_dir/stem.pdf`` and ``out_dir/stem.png`` (or only those of ``formats``; with

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from piston_cli.errors import GranpistonError, OutputError
+from piston_cli.errors import GranpistonError
 from piston_cli.figures import common
 
 
@@ -41,10 +41,7 @@ def plot_run(path, out=None) -> list[Path]:
 
     path = Path(path)
     out = Path(out) if out is not None else path.with_suffix(".png")
-    fmt = out.suffix.lower().lstrip(".")
-    if fmt not in ("pdf", "png"):
-        raise OutputError(f"{out}: unknown figure format {out.suffix or '(none)'!r}; the quick "
-                          "look writes .pdf or .png")
+    fmt = common.figure_format(out, ("pdf", "png"), "the quick look")
     d = read_run(path)
     if len(d.time) == 0:
         raise GranpistonError(f"{path}: holds no samples yet (status {d.attrs.get('status', '?')}); "

@@ -38,12 +38,14 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
 * ``error_model="numpy"``: a float division by zero gives inf (the contact-time formulas rely on
   IEEE semantics) instead of a Python exception check on every division; ``_nrt=False`` (NO_NRT)
   for the kernels that do not allocate: no reference counting in the loop.
-* Software prefetch (intrinsics.py) of the likely next event's rows; above LOOKAHEAD_N disks (Q_LOOKAHEAD) a three-stage pipeline of requests
-  over the next three events instead; the deferred crossings of a tick (run_tick) run under a
-  three-stage pipeline of their own over the tick's list of disks.
-* A full scan (all 9 cells) walks the lists into a buffer on the stack and then times the
-  candidates four at a time (simd.py: AVX2 lanes, the scalar rule's formulas, no branches); the
-  strip scans of crossings stay scalar (``_scan_cell``).
+* Software prefetch (intrinsics.py) of the likely next event's rows; above LOOKAHEAD_N disks
+  (Q_LOOKAHEAD) a three-stage pipeline of requests over the next three events instead; the
+  deferred crossings of a tick (run_tick) run under a three-stage pipeline of their own over the
+  tick's list of disks.
+* A full scan (all 9 cells) walks the lists into a buffer on the stack, each cell's first disk
+  without a branch (``_buf_cell``), and then times the candidates four at a time (simd.py: AVX2
+  lanes, the scalar rule's formulas, no branches); the strip scans of crossings stay scalar
+  (``_scan_cell``).
 * Every array index that is a variable is written ``A[ux(k)]`` (intrinsics.py): an unsigned
   index, which numba does not wrap around (the wrap-around of a signed index adds three
   instructions to each access: 6-7 % of the dense loop). Such an index must be >= 0, which the

@@ -69,9 +69,13 @@ _COLD_RUN = textwrap.dedent(
     from piston_cli.md.sink import run_in_memory
     r = run_in_memory(from_dict(dict(N1=20, N2=20, alpha=0.95, M=20.0, Lx=20.0, Ly=10.0, T1=1.0,
                                      T2=1.0, t_end=20.0, seed=3)))[0]
+    import gc
+    from piston_cli.md import precompile
     st = K.run_block.stats
     print(json.dumps(dict(hits=sum(st.cache_hits.values()), misses=sum(st.cache_misses.values()),
-                          collisions=r.collisions)))
+                          collisions=r.collisions, gc=gc.isenabled(),
+                          predict=[str(s) for s in K._predict_call.signatures],
+                          predict_child=str(precompile.predict_call_types()))))
     """
 )
 
@@ -88,6 +92,35 @@ def test_cold_run_loads_the_loop_compiled_by_the_second_process(tmp_path):
     assert got["hits"] == 1 and got["misses"] == 0
     assert got["collisions"] == _small_run().collisions
     assert not list(tmp_path.rglob("kernel.run_block_lookahead-*"))  # only the variant needed
+    assert got["gc"]  # the collector, paused while this process compiled, runs again
+    # the prediction the second process compiles first is the one rebuild called here (loaded
+    # from the cache, or compiled here if the child was late): one signature, the same
+    assert got["predict"] == [got["predict_child"]]
+
+
+def test_the_collector_is_paused_only_while_compiling(cold, tmp_path, monkeypatch):
+    """A cold start pauses the cyclic garbage collector (numba's compiles run ~25 % faster
+    without it) until the run waits for its loop, or until a run that fails in its set-up ends."""
+    import gc
+
+    from piston_cli.md import engine
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert gc.isenabled()
+    precompile.start(False)
+    assert not gc.isenabled()
+    assert not precompile.wait(False, stop=lambda: True)
+    assert gc.isenabled()
+
+    def refuse(cfg):
+        raise engine.ConfigError("no room")
+
+    monkeypatch.setattr(engine, "initial_state", refuse)
+    cfg = from_dict(dict(N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0, T2=1.0, t_end=5.0))
+    with pytest.raises(engine.ConfigError):
+        engine.prepare(cfg)
+    assert gc.isenabled()
+    precompile._stop_pending()
 
 
 def test_a_failed_second_process_is_reported_and_the_run_goes_on(cold, monkeypatch, capsys):

@@ -435,7 +435,11 @@ def prepare(cfg: RunConfig) -> MdState:
     # first: the second process then overlaps the placement's compile too (a configuration that
     # the placement refuses ends the run, and its exit stops the child)
     _start_loop_compile(cfg)
-    return initial_state(cfg)
+    try:
+        return initial_state(cfg)
+    except BaseException:
+        precompile.resume_gc()  # no run follows to resume it (precompile._pause_gc)
+        raise
 
 
 def _start_loop_compile(cfg: RunConfig) -> None:
@@ -462,6 +466,15 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
     checkpoint's samples and frames, and the run continues. ``prepared``: the initial state from
     :func:`prepare` (built here if None).
     """
+    try:
+        return _run_md(cfg, times, writer, control, checkpoint_path, resume, prepared)
+    finally:
+        # a cold cache paused the garbage collector while this process compiled (precompile.py);
+        # the loop's wait resumes it, and so does any earlier end of the run
+        precompile.resume_gc()
+
+
+def _run_md(cfg, times, writer, control, checkpoint_path, resume, prepared) -> MdResult:
     wall0 = time.monotonic()
     checkpoint_path = Path(checkpoint_path)
     times = np.ascontiguousarray(np.asarray(times, dtype=np.float64))

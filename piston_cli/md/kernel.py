@@ -78,6 +78,25 @@ INF = math.inf
 #: longer compile, which is the guarantee we want for the event loop anyway.
 NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 
+
+def _specialised(pyfunc, name, **constants):
+    """A numba-compiled copy of pyfunc in which the module globals ``constants`` have other
+    values: numba freezes globals at compile time, so the copy is a separate loop with its own
+    constants (and its own cache files, named after ``name``), compiled only when called.
+
+    Why not the alternatives (measured): a run-time flag cost the N = 1e4 loop 2-4 % (the dense
+    target is at the line); a common body with inline="always" called by two thin wrappers
+    doubled the cold compile of fig. 1 (22 -> 41 s); ``numba.literally`` on the flag did not
+    finish compiling."""
+    g = dict(pyfunc.__globals__)
+    g.update(constants)
+    f = types.FunctionType(pyfunc.__code__, g, name, pyfunc.__defaults__, pyfunc.__closure__)
+    f.__qualname__ = name
+    f.__module__ = pyfunc.__module__
+    f.__doc__ = pyfunc.__doc__
+    return njit(**NO_NRT)(f)
+
+
 #: numba's cache checks only the timestamp of the file that defines a cached function, not of
 #: the modules whose functions are inlined into it: after a change to one of those, the old
 #: compiled loop would be loaded from the cache (it happened: a new queue layout ran with the
@@ -586,9 +605,10 @@ def _contact_time(i, t, X, V, D, G, P):
     """Time from t until disk i touches the piston (at X, V at time t); inf if never."""
     h = 0.5 * P[P_SIGMA]
     xi = D[ux(i * ND + RX)] + D[ux(i * ND + VX)] * (t - D[ux(i * ND + TL)])
-    if G[ux(i * NG + SIDE)] == 0:
-        return gap_time(X - xi - h, V - D[ux(i * ND + VX)], P[P_ACC])
-    return gap_time(xi - X - h, D[ux(i * ND + VX)] - V, -P[P_ACC])
+    # left disk: gap X - xi - h; right disk: xi - X - h, the same with the signs flipped (exact:
+    # b - a == -(a - b) in IEEE arithmetic), so one inlined copy of gap_time serves both sides
+    sg = 1.0 if G[ux(i * NG + SIDE)] == 0 else -1.0
+    return gap_time(sg * (X - xi) - h, sg * (V - D[ux(i * ND + VX)]), sg * P[P_ACC])
 
 
 @njit(**NO_NRT)
@@ -606,10 +626,11 @@ def _set_zone(S, P, Q, I):
         I[I_ZC1 + s] = min(max(c1, 0), nx - 1)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**NO_NRT)
 def piston_full(t, D, DI, G, et, EI, head, P, Q, S, I):
     """Re-predict the piston's event from scratch (its zone, walls and zone disks) at time t;
-    the caller restores the queue (queue_update of particle N)."""
+    the caller restores the queue (queue_update of particle N). Called, not inlined (see
+    _piston_event)."""
     N = Q[Q_N]
     if Q[Q_FIXED] != 0:
         et[N] = INF
@@ -619,20 +640,18 @@ def piston_full(t, D, DI, G, et, EI, head, P, Q, S, I):
     X, V = _piston_at(t, S, P)
     a = P[P_ACC]
     d = P[P_ZONE]
-    best = gap_time(S[S_XZ] + d - X, -V, -a)
+    best = INF
     typ = EV_ZONE
     part = -1
-    tt = gap_time(X - (S[S_XZ] - d), V, a)
-    if tt < best:
-        best = tt
-    tt = gap_time(X, V, a)
-    if tt < best:
-        best = tt
-        typ = EV_PWALL
-    tt = gap_time(P[P_LX] - X, -V, -a)
-    if tt < best:
-        best = tt
-        typ = EV_PWALL
+    # the zone's right and left edges, then the left and right walls: gaps X_edge - X (sign +1)
+    # or X - X_edge (sign -1), one inlined copy of gap_time for the four (see _contact_time)
+    for k in range(4):
+        edge = S[S_XZ] + d if k == 0 else (S[S_XZ] - d if k == 1 else (0.0 if k == 2 else P[P_LX]))
+        sg = 1.0 if (k == 0 or k == 3) else -1.0
+        tt = gap_time(sg * (edge - X), -sg * V, -sg * a)
+        if tt < best:
+            best = tt
+            typ = EV_ZONE if k < 2 else EV_PWALL
     for s in range(2):
         ny = Q[ux(Q_NY + s)]
         for c in range(I[ux(I_ZC0 + s)] * ny, (I[ux(I_ZC1 + s)] + 1) * ny):
@@ -651,9 +670,18 @@ def piston_full(t, D, DI, G, et, EI, head, P, Q, S, I):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _in_zone(i, G, Q, I):
+    """Whether disk i's cell is in its side's zone columns (where it may reach the piston)."""
+    s = G[ux(i * NG + SIDE)]
+    cx = G[ux(i * NG + CELL)] // Q[ux(Q_NY + s)]
+    return cx >= I[ux(I_ZC0 + s)] and cx <= I[ux(I_ZC1 + s)]
+
+
+@njit(**NO_NRT)
 def _piston_check(i, t, D, G, et, EI, P, Q, S, I):
     """After disk i changed (at time t): make it the piston's event if it hits first (the
-    caller restores the queue for particle N). Returns True if the piston's event changed."""
+    caller restores the queue for particle N). Returns True if the piston's event changed.
+    Called, not inlined, and only for a disk in the zone (_in_zone): see _piston_event."""
     s = G[ux(i * NG + SIDE)]
     cx = G[ux(i * NG + CELL)] // Q[ux(Q_NY + s)]
     if cx < I[ux(I_ZC0 + s)] or cx > I[ux(I_ZC1 + s)]:
@@ -791,9 +819,10 @@ def record_sample(t_abs, outt, out, outi, P, Q, S, I):
     I[I_NBUF] = k + 1
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**NO_NRT)
 def _stop_check(S, P, Q, I):
-    """Wall-distance and temperature-ratio stop conditions on the current state."""
+    """Wall-distance and temperature-ratio stop conditions on the current state (called, not
+    inlined: at most once per sample, per piston event or per TRATIO_CHECK_EVENTS events)."""
     if P[P_WALL_DIST] > 0.0:
         X = _piston_at(S[S_T], S, P)[0]
         if X < P[P_WALL_DIST] or P[P_LX] - X < P[P_WALL_DIST]:
@@ -878,6 +907,38 @@ def _hit_piston(i, t, D, G, P, Q, S, I):
     D[ux(i * ND + TLAST)] = t
 
 
+@njit(**NO_NRT)
+def _piston_event(te, D, G, EI, P, Q, S, I):
+    """The moving piston's own event at te (a disk, a wall or its zone's edge); returns the disk
+    it hit, to re-predict, or -1. The caller re-predicts the piston (piston_full).
+
+    The piston's code is called from the event loop, not inlined: numba re-runs its front end
+    on every inlined copy (numba issue #8989), and the piston's helpers were a quarter of the
+    loop's inlining and of its compiled IR (cold fig. 1, see docs/performance.md, twelfth round),
+    while a piston event is at most one in a few events (fig. 1) and none with a fixed piston
+    (the speed benchmarks)."""
+    N = Q[Q_N]
+    typ = EI[N * NG + ETYPE]
+    if typ == EV_PDISK:
+        i = EI[N * NG + EPART]
+        if D[ux(i * ND + CNT)] == EI[N * NG + ECNT]:
+            _advance_piston(te, S, P)
+            _advance(i, te, D)
+            _hit_piston(i, te, D, G, P, Q, S, I)
+            return i
+        return -1
+    _advance_piston(te, S, P)
+    if typ == EV_PWALL:
+        S[S_V] = -S[S_V]
+        I[I_PCNT] += 1
+        # keep the piston inside the box against round-off
+        S[S_X] = min(max(S[S_X], 0.0), P[P_LX])
+    elif typ == EV_ZONE:
+        S[S_XZ] = S[S_X]
+        _set_zone(S, P, Q, I)
+    return -1
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def _hit_wall(i, typ, t, D, G, P, I):
     """Disk i hits a box wall or the fixed piston at time t."""
@@ -927,6 +988,12 @@ def _move_cell_sel(i, dirn, DI, G, head, Q, I):
     c2 = c + (1 - 2 * (dirn & 1)) * (ny if dirn < 2 else 1)
     _cell_remove(i, DI, G, head)
     _cell_insert(i, c2, DI, G, head)
+
+
+#: the queue update as a function of its own (queue.py's is inlined, for the disks' events):
+#: called from the deferred crossings (run_tick), which need it only now and then (inlined
+#: there, it tripled run_tick's compile time), and for the piston's event in the event loop
+_queue_update_call = _specialised(queue_update.py_func, "_queue_update_call")
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -982,7 +1049,7 @@ def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S,
     # the moving piston learns of a disk that entered its zone; the zone test is done here, so
     # that the call is made only for the few disks in the zone's columns
     if Q[Q_FIXED] == 0 and cx >= I[ux(I_ZC0 + side)] and cx <= I[ux(I_ZC1 + side)]:
-        if _piston_check_call(i, tp, D, G, et, EI, P, Q, S, I):
+        if _piston_check(i, tp, D, G, et, EI, P, Q, S, I):
             _queue_update_call(Q[Q_N], et, hh, hb, bt)
 
 
@@ -1248,24 +1315,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         piston_moved = False  # the piston's event time changed: restore the queue for it
         if top == N:
             rescan_piston = True
-            typ = EI[N * NG + ETYPE]
-            if typ == EV_PDISK:
-                i = EI[N * NG + EPART]
-                if D[ux(i * ND + CNT)] == EI[N * NG + ECNT]:
-                    _advance_piston(te, S, P)
-                    _advance(i, te, D)
-                    _hit_piston(i, te, D, G, P, Q, S, I)
-                    p1 = i
-            else:
-                _advance_piston(te, S, P)
-                if typ == EV_PWALL:
-                    S[S_V] = -S[S_V]
-                    I[I_PCNT] += 1
-                    # keep the piston inside the box against round-off
-                    S[S_X] = min(max(S[S_X], 0.0), P[P_LX])
-                elif typ == EV_ZONE:
-                    S[S_XZ] = S[S_X]
-                    _set_zone(S, P, Q, I)
+            p1 = _piston_event(te, D, G, EI, P, Q, S, I)
         else:
             i = top
             typ = EI[ux(i * NG + ETYPE)]
@@ -1320,14 +1370,14 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
             if idx < 0:
                 continue
             queue_update(idx, et, hh, hb, bt)
-            if not fixed and not rescan_piston:
+            if not fixed and not rescan_piston and _in_zone(idx, G, Q, I):
                 if _piston_check(idx, te, D, G, et, EI, P, Q, S, I):
                     piston_moved = True
         if rescan_piston:
             piston_full(te, D, DI, G, et, EI, head, P, Q, S, I)
             piston_moved = True
         if piston_moved and not fixed:
-            queue_update(N, et, hh, hb, bt)
+            _queue_update_call(N, et, hh, hb, bt)
         # look-ahead (large N, where every row comes from DRAM): a three-stage pipeline over the
         # next three events, so that each request has a whole event's time (~0.8 us) to arrive
         # before its data are needed: the rows of the third event's particle; the partner's rows
@@ -1378,28 +1428,6 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
             S[S_STALL_T0] = tnow
 
 
-def _specialised(pyfunc, name, **constants):
-    """A numba-compiled copy of pyfunc in which the module globals ``constants`` have other
-    values: numba freezes globals at compile time, so the copy is a separate loop with its own
-    constants (and its own cache files, named after ``name``), compiled only when called.
-
-    Why not the alternatives (measured): a run-time flag cost the N = 1e4 loop 2-4 % (the dense
-    target is at the line); a common body with inline="always" called by two thin wrappers
-    doubled the cold compile of fig. 1 (22 -> 41 s); ``numba.literally`` on the flag did not
-    finish compiling."""
-    g = dict(pyfunc.__globals__)
-    g.update(constants)
-    f = types.FunctionType(pyfunc.__code__, g, name, pyfunc.__defaults__, pyfunc.__closure__)
-    f.__qualname__ = name
-    f.__module__ = pyfunc.__module__
-    f.__doc__ = pyfunc.__doc__
-    return njit(**NO_NRT)(f)
-
-
-#: called, not inlined, from the deferred crossings (run_tick): they need a queue update and a
-#: piston check only now and then, and inlining them there tripled run_tick's compile time
-_queue_update_call = _specialised(queue_update.py_func, "_queue_update_call")
-_piston_check_call = _specialised(_piston_check.py_func, "_piston_check_call")
 #: predict as a function of its own for rebuild (N calls per sync, the call costs nothing
 #: there): inlined, it was a second copy of the whole prediction to compile (-1.1 s). Copies
 #: under names of their own (_specialised) get cache files of their own.

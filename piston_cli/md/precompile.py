@@ -1,15 +1,19 @@
 """On a cold numba cache, compile the event loop in a second process while this one compiles the rest.
 
 numba compiles one function at a time in a process (it holds one compiler lock). On a cold cache
-the first MD run compiles its kernels in the order it meets them: the placement, the renumbering
-and ``rebuild`` with its copy of the prediction first (~8.5 s on the AMD host of
-docs/performance.md), then the event loop, ``run_block`` with the kernels it calls (~24.5 s).
-:func:`start`, called when a run begins, launches ``python -m <this module>``, which compiles the
-loop into the on-disk cache meanwhile, and then compiles the kernels that the loop calls
-(:func:`compile_callees`), which the child needs only after ~8 s of import and inlining and then
-loads from the cache; :func:`wait`, called before the first block of events, waits for the
-child, and the run then loads the loop from the cache instead of compiling it. Cold fig. 1 on
-the AMD host: 22.8-27.8 s instead of 37-40 s (docs/performance.md, eighth round).
+the first MD run would compile its kernels in the order it meets them: the placement, the
+renumbering and ``rebuild`` with its copy of the prediction, then the event loop, ``run_block``
+with the kernels it calls. :func:`start`, called when a run begins, launches ``python -m <this
+module>``, which compiles rebuild's prediction first (:func:`compile_predict`, ~4-5 s on the AMD
+host of docs/performance.md) and then the loop (~11-17 s) into the on-disk cache. Meanwhile the
+run compiles the kernels that the loop calls (:func:`compile_callees`, ~9 s), which the child's
+type inference needs only ~12 s after it started and then loads from the cache, then the
+placement, the renumbering and rebuild (which loads the prediction); :func:`wait`, called before
+the first block of events, compiles what the run needs after the loop (:func:`compile_after_loop`)
+and waits for the child, and the run then loads the loop from the cache instead of compiling
+it. Both processes compile with the cyclic garbage collector paused (:func:`_pause_gc`). Cold
+fig. 1 on the AMD host: 19-28 s, against 34-42 s for the eleventh round's scheme in the same
+phase of the host (docs/performance.md, twelfth round).
 
 Nothing depends on it for correctness: numba writes its cache files atomically (a temporary file
 renamed), so two processes compiling one kernel are safe, and if the second process fails or is
@@ -28,6 +32,7 @@ stops a child it has not waited for at exit.
 from __future__ import annotations
 
 import atexit
+import gc
 import os
 import subprocess
 import sys
@@ -46,6 +51,31 @@ _pending: dict[bool, tuple[subprocess.Popen, object]] = {}
 _lock = threading.Lock()
 #: how long a run waits for the second process before compiling the loop itself
 WAIT_SECONDS = 600.0
+#: whether start() paused this process's cyclic garbage collector (resume_gc restores it)
+_gc_paused = False
+
+
+def _pause_gc() -> None:
+    """Pause the cyclic garbage collector while a cold cache is compiled. numba's front end
+    builds large graphs of IR objects (copied again for every inlined helper), and the
+    collector's full passes over them took a quarter of a compile: the event loop 20.5-24.2 ->
+    15.5-17.5 s, its callees 14.9-17.4 -> 12.4-15.2 s (docs/performance.md, twelfth round).
+    Reference counting still frees everything outside a cycle; the cycles (~170 MB of peak RSS
+    for the event loop's compile) are freed when the collector resumes."""
+    global _gc_paused
+    if gc.isenabled():
+        gc.disable()
+        _gc_paused = True
+
+
+def resume_gc() -> None:
+    """Undo _pause_gc (idempotent): called when the run waits for the loop, and by the engine
+    when a run ends before that (an error in its set-up)."""
+    global _gc_paused
+    if _gc_paused:
+        _gc_paused = False
+        gc.enable()
+        gc.collect()
 
 
 def _loop(lookahead: bool):
@@ -89,6 +119,7 @@ def start(lookahead: bool) -> None:
         except Exception:  # noqa: BLE001 (no second process: the run compiles the loop itself)
             return
         _pending[lookahead] = (proc, err)
+        _pause_gc()
     compile_callees()
 
 
@@ -102,8 +133,15 @@ def wait(lookahead: bool, stop=None) -> bool:
     with _lock:
         got = _pending.pop(lookahead, None)
         if got is None:
+            resume_gc()
             return True
         proc, err = got
+        if proc.poll() is None:
+            try:
+                compile_after_loop()
+            except Exception:  # noqa: BLE001 (not needed now: the run compiles them when called)
+                pass
+        resume_gc()  # this process's compiles are done
         t_end = time.monotonic() + WAIT_SECONDS
         while proc.poll() is None:
             stopped = stop is not None and stop()
@@ -170,17 +208,52 @@ def loop_types() -> tuple:
 
 
 def compile_callees() -> None:
-    """Compile (or load) the kernels that the event loop calls: run_tick (with the queue update
-    and piston check copies it calls), record_sample and _set_zone. Done by the run right after
-    it starts the second process: that process spends its first ~8 s importing and inlining
-    run_block's helpers before its type inference needs these, and then loads them from the
-    cache instead of compiling them (~6 s off the compile's critical path)."""
+    """Compile (or load) the kernels that the event loop calls, in the order its type inference
+    meets them: record_sample, the stop check, run_tick (with the queue update and piston check
+    it calls), the piston's event and its re-prediction, the zone. Done by the run right after
+    it starts the second process, which first compiles the prediction that rebuild calls (for
+    this process, compile_predict) and then spends ~7 s importing, inlining and renaming (SSA)
+    run_block's IR before its type inference needs these: it then loads them from the cache
+    instead of compiling them (~10 s off the compile's critical path; a kernel not ready in
+    time is compiled by both)."""
     a = _loop_args()
-    P, Q, S, I = a[12:16]
+    D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I = a[:16]
     outt, out, outi = a[18:21]
-    K.run_tick.compile(_types(a[:16]))
     K.record_sample.compile(_types((0.0, outt, out, outi, P, Q, S, I)))
+    K._stop_check.compile(_types((S, P, Q, I)))
+    K.run_tick.compile(_types(a[:16]))
+    K._piston_event.compile(_types((0.0, D, G, EI, P, Q, S, I)))
+    K.piston_full.compile(_types((0.0, D, DI, G, et, EI, head, P, Q, S, I)))
     K._set_zone.compile(_types((S, P, Q, I)))
+
+
+def compile_after_loop() -> None:
+    """Compile (or load) what a run calls only after its first block of events: the positions
+    of a snapshot and the final advance of all disks. Done while the run waits for the second
+    process, instead of after the loop."""
+    a = _loop_args()
+    D, P, Q, S = a[0], a[12], a[13], a[14]
+    x = np.zeros(1)
+    K.positions_at.compile(_types((0.0, D, S, Q, x, x, x, x)))
+    K.advance_all.compile(_types((D, P, Q, S)))
+
+
+def predict_call_types() -> tuple:
+    """The numba types of rebuild's call of _predict_call: a disk's index, the time and the
+    literal -1 (no crossing direction), which numba types as Literal[int](-1), then the arrays."""
+    from numba import types
+
+    a = _loop_args()
+    D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I = a[:16]
+    return (types.int64, types.float64, types.literal(-1)) + _types(
+        (D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I))
+
+
+def compile_predict() -> None:
+    """Compile (or load) the prediction that rebuild calls (_predict_call): the second process's
+    first job (~4 s), done while the run compiles the loop's callees; the run's rebuild, ~8 s
+    later, loads it from the cache."""
+    K._predict_call.compile(predict_call_types())
 
 
 def _exit_with_parent() -> None:
@@ -198,8 +271,13 @@ def _exit_with_parent() -> None:
 def main(argv: list[str]) -> int:
     lookahead = argv[:1] == ["1"]
     threading.Thread(target=_exit_with_parent, daemon=True).start()
+    gc.disable()  # see _pause_gc; this process ends when the compile does
+    compile_predict()
     _loop(lookahead).compile(loop_types())
-    return 0
+    # the cache files are written (atomically, numba renames them); end now: the interpreter's
+    # teardown of the compiler's objects took ~1.3 s, and the run waits for this exit
+    sys.stderr.flush()
+    os._exit(0)
 
 
 if __name__ == "__main__":

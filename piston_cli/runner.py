@@ -173,6 +173,9 @@ def run(
     extra_attrs: dict | None = None,
 ) -> RunSummary:
     """Run one configuration into ``out`` (H5MD). Raises GranpistonError subclasses on bad input."""
+    # the run's wall time counts from here: the MD's set-up (placement, and on a cold cache most
+    # of the numba compile, md/precompile.py) is part of what the user waited for
+    t_start = time.monotonic()
     out = Path(out)
     check_output(out, overwrite=overwrite, resume=resume)
     config_toml = to_toml(cfg)
@@ -226,7 +229,6 @@ def run(
         bar = ProgressBar(cfg.t_end, label=f"{cfg.model} ", stream=stream)
         control.progress = bar
 
-    t_start = time.monotonic()
     try:
         writer = H5MDWriter(
             out,

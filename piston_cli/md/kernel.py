@@ -83,8 +83,10 @@ NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 
 def _specialised(pyfunc, name, **constants):
     """A numba-compiled copy of pyfunc in which the module globals ``constants`` have other
-    values: numba freezes globals at compile time, so the copy is a separate loop with its own
-    constants (and its own cache files, named after ``name``), compiled only when called.
+    values: numba freezes globals at compile time, so the copy is a separate function with its
+    own constants (and its own cache files, named after ``name``), compiled only when called.
+    Without constants: a called (not inlined) copy of an inlined helper, with cache files that
+    do not clash with the helper's.
 
     Why not the alternatives (measured): a run-time flag cost the N = 1e4 loop 2-4 % (the dense
     target is at the line); a common body with inline="always" called by two thin wrappers
@@ -915,10 +917,10 @@ def _piston_event(te, D, G, EI, P, Q, S, I):
     it hit, to re-predict, or -1. The caller re-predicts the piston (piston_full).
 
     The piston's code is called from the event loop, not inlined: numba re-runs its front end
-    on every inlined copy (numba issue #8989), and the piston's helpers were a quarter of the
-    loop's inlining and of its compiled IR (cold fig. 1, see docs/performance.md, twelfth round),
-    while a piston event is at most one in a few events (fig. 1) and none with a fixed piston
-    (the speed benchmarks)."""
+    on every inlined copy (numba issue #8989), and the piston's inlined helpers made the loop's
+    compile 30.3 s instead of 18.0 (docs/performance.md, twelfth round), while a piston event
+    is at most one in a few events (fig. 1) and none with a fixed piston (the speed
+    benchmarks)."""
     N = Q[Q_N]
     typ = EI[N * NG + ETYPE]
     if typ == EV_PDISK:

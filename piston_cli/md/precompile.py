@@ -268,7 +268,9 @@ def _exit_with_parent() -> None:
         os._exit(3)
 
 
-def main(argv: list[str]) -> int:
+def main(argv: list[str]) -> None:
+    """The second process: compile, then exit at once (status 0), or with status 3 when the run
+    is gone (_exit_with_parent)."""
     lookahead = argv[:1] == ["1"]
     threading.Thread(target=_exit_with_parent, daemon=True).start()
     gc.disable()  # see _pause_gc; this process ends when the compile does
@@ -281,4 +283,4 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    main(sys.argv[1:])

@@ -201,12 +201,19 @@ def run(
     stream = progress_stream if progress_stream is not None else sys.stderr
     show = (not quiet) and hasattr(stream, "isatty") and stream.isatty()
 
+    def compile_notice() -> None:
+        # a cold numba cache: the first MD run compiles for ~20-30 s before its first event
+        stream.write("granpiston: first MD run with this installation: compiling the kernels "
+                     "(~20-30 s, once; cached for the next runs)\n")
+        stream.flush()
+
+    on_compile = compile_notice if show else None
     # Everything that can fail on the input is done before the file is touched.
     if cfg.model == "md":
         from piston_cli.md import engine as md_engine
 
         obs_spec = md_engine.MD_OBSERVABLES
-        prepared = None if resume else md_engine.prepare(cfg)
+        prepared = None if resume else md_engine.prepare(cfg, on_compile)
         species = md_engine.species_of(cfg)
     else:
         from piston_cli import ode as ode_engine
@@ -252,7 +259,8 @@ def run(
         with _signals_to(control):
             try:
                 if cfg.model == "md":
-                    result = md_engine.run_md(cfg, times, writer, control, ckpt, resume=resume, prepared=prepared)
+                    result = md_engine.run_md(cfg, times, writer, control, ckpt, resume=resume,
+                                              prepared=prepared, on_compile=on_compile)
                 else:
                     result = ode_engine.run_ode(cfg, times, writer, control)
             finally:

@@ -123,6 +123,19 @@ def test_the_collector_is_paused_only_while_compiling(cold, tmp_path, monkeypatc
     precompile._stop_pending()
 
 
+def test_only_a_cold_start_calls_on_cold(cold, tmp_path, monkeypatch):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    calls = []
+    precompile.start(False, on_cold=lambda: calls.append(1))
+    assert calls == [1]
+    precompile.start(False, on_cold=lambda: calls.append(2))  # already started: nothing
+    assert calls == [1]
+    assert not precompile.wait(False, stop=lambda: True)
+    monkeypatch.setattr(precompile, "_cached", lambda d: True)  # a warm cache: nothing
+    precompile.start(False, on_cold=lambda: calls.append(3))
+    assert calls == [1] and precompile._pending == {}
+
+
 def test_a_failed_second_process_is_reported_and_the_run_goes_on(cold, monkeypatch, capsys):
     monkeypatch.setattr(precompile, "__name__", "piston_cli.md.no_such_module")
     precompile.start(True)

@@ -427,14 +427,15 @@ def _header(cfg: RunConfig, finished: bool, stop_reason: str = "") -> dict:
     return {"config": _config.to_toml(cfg), "finished": finished, "stop_reason": stop_reason}
 
 
-def prepare(cfg: RunConfig) -> MdState:
+def prepare(cfg: RunConfig, on_compile=None) -> MdState:
     """The initial state (raises ConfigError if the disks cannot be placed): call it before any
     output file is touched and pass the result to :func:`run_md` as ``prepared``. On a cold numba
-    cache it also starts compiling the event loop in a second process (precompile.py)."""
+    cache it also starts compiling the event loop in a second process (precompile.py), and
+    calls ``on_compile()`` first if given."""
     _check_size(cfg)
     # first: the second process then overlaps the placement's compile too (a configuration that
     # the placement refuses ends the run, and its exit stops the child)
-    _start_loop_compile(cfg)
+    _start_loop_compile(cfg, on_compile)
     try:
         return initial_state(cfg)
     except BaseException:
@@ -442,8 +443,8 @@ def prepare(cfg: RunConfig) -> MdState:
         raise
 
 
-def _start_loop_compile(cfg: RunConfig) -> None:
-    precompile.start(cfg.N1 + cfg.N2 > K.LOOKAHEAD_N)
+def _start_loop_compile(cfg: RunConfig, on_compile=None) -> None:
+    precompile.start(cfg.N1 + cfg.N2 > K.LOOKAHEAD_N, on_compile)
 
 
 def _check_size(cfg: RunConfig) -> None:
@@ -458,23 +459,24 @@ def species_of(cfg: RunConfig) -> np.ndarray:
 
 
 def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
-           resume: bool = False, prepared: MdState | None = None) -> MdResult:
+           resume: bool = False, prepared: MdState | None = None, on_compile=None) -> MdResult:
     """Run (or resume) the MD of ``cfg``, writing samples at ``times`` and snapshots to ``writer``.
 
     ``control`` is a :class:`piston_cli.runtime.RunControl`; ``checkpoint_path`` where the
     checkpoints go. With ``resume`` the checkpoint is loaded, the writer truncated to the
     checkpoint's samples and frames, and the run continues. ``prepared``: the initial state from
-    :func:`prepare` (built here if None).
+    :func:`prepare` (built here if None). ``on_compile``: as for :func:`prepare`, when this
+    call starts the compile (a resume, or no ``prepared``).
     """
     try:
-        return _run_md(cfg, times, writer, control, checkpoint_path, resume, prepared)
+        return _run_md(cfg, times, writer, control, checkpoint_path, resume, prepared, on_compile)
     finally:
         # a cold cache paused the garbage collector while this process compiled (precompile.py);
         # the loop's wait resumes it, and so does any earlier end of the run
         precompile.resume_gc()
 
 
-def _run_md(cfg, times, writer, control, checkpoint_path, resume, prepared) -> MdResult:
+def _run_md(cfg, times, writer, control, checkpoint_path, resume, prepared, on_compile) -> MdResult:
     wall0 = time.monotonic()
     checkpoint_path = Path(checkpoint_path)
     times = np.ascontiguousarray(np.asarray(times, dtype=np.float64))
@@ -493,7 +495,7 @@ def _run_md(cfg, times, writer, control, checkpoint_path, resume, prepared) -> M
     else:
         eng.load_state(prepared if prepared is not None else initial_state(cfg))
     if resume or prepared is None:  # else prepare() has started it
-        _start_loop_compile(cfg)
+        _start_loop_compile(cfg, on_compile)
     last_sync = eng.sync_arrays()
     eng.rebuild()
     last_ckpt = time.monotonic()

@@ -92,9 +92,11 @@ def _cached(dispatcher) -> bool:
         return True
 
 
-def start(lookahead: bool) -> None:
+def start(lookahead: bool, on_cold=None) -> None:
     """Start compiling the event loop (the large-N variant if ``lookahead``) in a second process,
-    if this process has not got it yet and the on-disk cache has no fresh index for it."""
+    if this process has not got it yet and the on-disk cache has no fresh index for it.
+    ``on_cold``: called (no arguments) when that is so, before this process's own compiles
+    (the CLI tells a user at a terminal why the first run takes a while)."""
     if os.environ.get("GRANPISTON_PRECOMPILE", "1") == "0":
         return
     with _lock:
@@ -120,6 +122,8 @@ def start(lookahead: bool) -> None:
             return
         _pending[lookahead] = (proc, err)
         _pause_gc()
+    if on_cold is not None:
+        on_cold()
     compile_callees()
 
 

@@ -110,6 +110,9 @@ class RunSummary:
     collapse_side: str | None = None
     resumed: bool = False
     compiled: int = 0  # numba kernels compiled by this run (a cold cache), 0 when all were cached
+    #: wall seconds of the simulation itself (the MD engine's run_md: no imports, placement or
+    #: output set-up), over which the rate is given; None: over wall_seconds
+    sim_seconds: float | None = None
 
     def text(self) -> str:
         parts = [f"{self.model.upper()} run {self.status} ({self.stop_reason}) at t = {self.t_final:.6g}"]
@@ -118,7 +121,8 @@ class RunSummary:
             if self.compiled or self.resumed:  # (or mostly compilation): a rate would mislead
                 parts.append(f"{self.events:,} events, {self.collisions:,} collisions")
             else:
-                rate = self.collisions / self.wall_seconds if self.wall_seconds > 0 else math.inf
+                secs = self.sim_seconds if self.sim_seconds is not None else self.wall_seconds
+                rate = self.collisions / secs if secs > 0 else math.inf
                 parts.append(f"{self.events:,} events, {self.collisions:,} collisions ({rate / 1e6:.2f} M/s)")
         parts.append(f"wall {self.wall_seconds:.2f} s"
                      + (" since the resume" if self.resumed else "")
@@ -290,6 +294,7 @@ def run(
         collapse_side=getattr(result, "collapse_side", None),
         resumed=resume,
         compiled=_numba_compiled() if cfg.model == "md" else 0,
+        sim_seconds=getattr(result, "wall_seconds", None),
     )
     if status == "interrupted":
         exc = RunInterrupted(

@@ -262,6 +262,10 @@ def test_summary_names_compilation_instead_of_a_misleading_rate():
     assert "(1.50 M/s)" in warm and "compilation" not in warm
     assert "M/s" not in cold and "numba compilation" in cold
     assert "3,000,000 collisions" in cold and "final X = 50" in cold
+    # the rate is the simulation's own (the engine's run_md), not the command's wall time with
+    # its imports and placement; the wall time shown is the whole run's
+    sim = RunSummary(**kw, sim_seconds=1.5).text()
+    assert "(2.00 M/s)" in sim and "wall 2.00 s" in sim
 
 
 def test_summary_of_a_resumed_run_gives_no_rate():

@@ -213,3 +213,26 @@ def test_kill_9_leaves_readable_file_and_resumable_checkpoint(tmp_path):
     for k in a.obs:
         assert np.array_equal(a.obs[k], b.obs[k]), k
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.snapshot_time, b.snapshot_time)
+
+
+def test_only_the_initial_checkpoint_skips_fsync(tmp_path, monkeypatch):
+    """Checkpoints are fsync'ed (file and directory), except the one of a run's initial state,
+    which costs nothing to make again: it is still written atomically and read back whole."""
+    from piston_cli.md import checkpoint
+    from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint
+
+    calls = []
+    real = os.fsync
+    monkeypatch.setattr(checkpoint.os, "fsync", lambda fd: (calls.append(fd), real(fd)))
+    D = np.arange(16.0).reshape(2, 8)
+    write_checkpoint(tmp_path / "a.npz", {"D": D}, {"finished": False})
+    assert len(calls) == 2
+    write_checkpoint(tmp_path / "b.npz", {"D": D}, {"finished": False}, durable=False)
+    assert len(calls) == 2 and not list(tmp_path.glob("*.tmp"))
+    assert np.array_equal(read_checkpoint(tmp_path / "b.npz")[0]["D"], D)
+    # a run: its initial checkpoint (the only one of a short run) without fsync
+    calls.clear()
+    cfg = from_dict(dict(N1=10, N2=10, alpha=0.9, M=20.0, Lx=20.0, Ly=10.0, T1=1.0, T2=1.0,
+                         t_end=5.0, seed=2))
+    run_in_memory(cfg, checkpoint_dir=tmp_path)
+    assert calls == []

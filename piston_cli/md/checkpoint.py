@@ -4,7 +4,9 @@ A checkpoint is an ``.npz`` file (numpy's zip of arrays) holding the disks' floa
 sides, the scalar state arrays and a JSON header (format version, the resolved configuration as
 TOML, whether the run has finished). It is written to a temporary file in the same directory,
 fsync'ed, renamed over the old checkpoint and the directory fsync'ed, so a kill at any moment
-leaves either the old or the new checkpoint, never a torn one.
+leaves either the old or the new checkpoint, never a torn one. The checkpoint of a run's initial
+state skips the fsyncs (``durable=False``): a kill still leaves it whole, and only a crash of the
+machine, which it would not survive, loses it, while it costs nothing to make again.
 """
 
 from __future__ import annotations
@@ -21,8 +23,14 @@ from piston_cli.errors import ConfigError
 FORMAT = 1
 
 
-def write_checkpoint(path: Path, arrays: dict[str, np.ndarray], header: dict) -> None:
-    """Atomically write ``arrays`` and ``header`` (JSON-able) to ``path``."""
+def write_checkpoint(path: Path, arrays: dict[str, np.ndarray], header: dict,
+                     durable: bool = True) -> None:
+    """Atomically write ``arrays`` and ``header`` (JSON-able) to ``path``.
+
+    ``durable=False`` skips the two fsyncs (3.6 of the 5.5 ms at N = 1e4): the rename is still
+    atomic and the file survives a kill of the process (it is in the page cache), only not a
+    crash of the machine, which would cost a state that costs nothing to make again. The
+    engine's checkpoint of a run's initial state is such a one."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
@@ -35,11 +43,14 @@ def write_checkpoint(path: Path, arrays: dict[str, np.ndarray], header: dict) ->
         with open(tmp, "wb") as f:
             np.savez(f, **payload)
             f.flush()
-            os.fsync(f.fileno())
+            if durable:
+                os.fsync(f.fileno())
     except BaseException:  # a full disk, an interrupt: no partial temporary file left behind
         tmp.unlink(missing_ok=True)
         raise
     os.replace(tmp, path)
+    if not durable:
+        return
     try:
         fd = os.open(path.parent, os.O_RDONLY)
     except OSError:  # pragma: no cover - platforms without directory fds

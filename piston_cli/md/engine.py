@@ -500,7 +500,9 @@ def _run_md(cfg, times, writer, control, checkpoint_path, resume, prepared, on_c
     eng.rebuild()
     last_ckpt = time.monotonic()
     if not resume:
-        write_checkpoint(checkpoint_path, last_sync, _header(cfg, False))
+        # the initial state, for a resume after a kill: not fsync'ed (checkpoint.py), it costs
+        # nothing to make again (config and seed)
+        write_checkpoint(checkpoint_path, last_sync, _header(cfg, False), durable=False)
 
     budget = 20_000
     last_report = 0.0

@@ -177,10 +177,20 @@ def run(
     extra_attrs: dict | None = None,
 ) -> RunSummary:
     """Run one configuration into ``out`` (H5MD). Raises GranpistonError subclasses on bad input."""
-    # the run's wall time counts from here: the MD's set-up (placement, and on a cold cache most
-    # of the numba compile, md/precompile.py) is part of what the user waited for
-    t_start = time.monotonic()
-    out = Path(out)
+    try:
+        return _run(cfg, Path(out), overwrite, resume, quiet, checkpoint_every, flush_seconds,
+                    progress_stream, extra_attrs)
+    finally:
+        # a cold numba cache paused the cyclic garbage collector while this process compiled
+        # (md/precompile.py): resumed here too, whatever ended the run (a failed output, an
+        # interrupt during the set-up); only if the MD engine was imported at all
+        pc = sys.modules.get("piston_cli.md.precompile")
+        if pc is not None:
+            pc.resume_gc()
+
+
+def _run(cfg, out, overwrite, resume, quiet, checkpoint_every, flush_seconds, progress_stream,
+         extra_attrs) -> RunSummary:
     check_output(out, overwrite=overwrite, resume=resume)
     config_toml = to_toml(cfg)
     ckpt = checkpoint_path(out)
@@ -216,12 +226,16 @@ def run(
     if cfg.model == "md":
         from piston_cli.md import engine as md_engine
 
+        # the run's wall time counts from here, after the engine's import: its set-up (the
+        # placement, and on a cold cache most of the numba compile) is part of the run
+        t_start = time.monotonic()
         obs_spec = md_engine.MD_OBSERVABLES
         prepared = None if resume else md_engine.prepare(cfg, on_compile)
         species = md_engine.species_of(cfg)
     else:
         from piston_cli import ode as ode_engine
 
+        t_start = time.monotonic()
         obs_spec = ODE_OBSERVABLES
         prepared, species = None, None
 

@@ -29,7 +29,17 @@ def cold(monkeypatch):
     monkeypatch.setattr(precompile, "_loop", lambda la: types.SimpleNamespace(signatures=[]))
     monkeypatch.setattr(precompile, "_cached", lambda d: False)
     monkeypatch.delenv("GRANPISTON_PRECOMPILE", raising=False)
-    return precompile
+    yield precompile
+    precompile.resume_gc()  # a test that failed midway leaves no paused collector behind
+
+
+@pytest.fixture(autouse=True)
+def _collector_back_on():
+    import gc
+
+    yield
+    precompile.resume_gc()
+    gc.enable()
 
 
 def test_loop_types_are_the_signature_a_run_uses():
@@ -112,15 +122,41 @@ def test_the_collector_is_paused_only_while_compiling(cold, tmp_path, monkeypatc
     assert not precompile.wait(False, stop=lambda: True)
     assert gc.isenabled()
 
+    paused = []
+
     def refuse(cfg):
+        paused.append(not gc.isenabled())
         raise engine.ConfigError("no room")
 
     monkeypatch.setattr(engine, "initial_state", refuse)
     cfg = from_dict(dict(N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0, T2=1.0, t_end=5.0))
     with pytest.raises(engine.ConfigError):
         engine.prepare(cfg)
-    assert gc.isenabled()
+    assert paused == [True] and gc.isenabled()
     precompile._stop_pending()
+
+
+def test_a_run_that_fails_after_a_cold_start_resumes_the_collector(tmp_path, monkeypatch):
+    """The collector paused by a cold start (faked) is resumed when the run fails between the
+    set-up and the event loop (here: the output cannot be created)."""
+    import gc
+
+    from piston_cli import runner
+    from piston_cli.errors import OutputError
+    from piston_cli.io import h5md
+
+    monkeypatch.setattr(precompile, "start", lambda la, on_cold=None: precompile._pause_gc())
+
+    def no_file(*a, **k):
+        assert not gc.isenabled()  # paused by the (faked) cold start
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(h5md, "H5MDWriter", no_file)
+    cfg = from_dict(dict(model="md", N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0,
+                         T2=1.0, t_end=5.0))
+    with pytest.raises(OutputError):
+        runner.run(cfg, tmp_path / "a.h5")
+    assert gc.isenabled()
 
 
 def test_only_a_cold_start_calls_on_cold(cold, tmp_path, monkeypatch):

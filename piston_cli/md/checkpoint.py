@@ -5,8 +5,9 @@ sides, the scalar state arrays and a JSON header (format version, the resolved c
 TOML, whether the run has finished). It is written to a temporary file in the same directory,
 fsync'ed, renamed over the old checkpoint and the directory fsync'ed, so a kill at any moment
 leaves either the old or the new checkpoint, never a torn one. The checkpoint of a run's initial
-state skips the fsyncs (``durable=False``): a kill still leaves it whole, and only a crash of the
-machine, which it would not survive, loses it, while it costs nothing to make again.
+state skips the fsyncs (``durable=False``): a kill of the process still leaves it whole, but a
+crash of the machine may lose or truncate it (a resume then says "damaged checkpoint"), which
+costs nothing: the initial state is made again from the configuration and seed.
 """
 
 from __future__ import annotations
@@ -28,9 +29,9 @@ def write_checkpoint(path: Path, arrays: dict[str, np.ndarray], header: dict,
     """Atomically write ``arrays`` and ``header`` (JSON-able) to ``path``.
 
     ``durable=False`` skips the two fsyncs (3.6 of the 5.5 ms at N = 1e4): the rename is still
-    atomic and the file survives a kill of the process (it is in the page cache), only not a
-    crash of the machine, which would cost a state that costs nothing to make again. The
-    engine's checkpoint of a run's initial state is such a one."""
+    atomic and the file survives a kill of the process (it is in the page cache), but a crash
+    of the machine may lose or truncate it; for a state that costs nothing to make again (the
+    engine's checkpoint of a run's initial state)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")

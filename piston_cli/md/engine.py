@@ -435,8 +435,8 @@ def prepare(cfg: RunConfig, on_compile=None) -> MdState:
     _check_size(cfg)
     # first: the second process then overlaps the placement's compile too (a configuration that
     # the placement refuses ends the run, and its exit stops the child)
-    _start_loop_compile(cfg, on_compile)
     try:
+        _start_loop_compile(cfg, on_compile)
         return initial_state(cfg)
     except BaseException:
         precompile.resume_gc()  # no run follows to resume it (precompile._pause_gc)

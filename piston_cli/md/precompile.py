@@ -39,6 +39,7 @@ import sys
 import tempfile
 import threading
 import time
+from typing import NoReturn
 
 import numpy as np
 
@@ -140,7 +141,7 @@ def wait(lookahead: bool, stop=None) -> bool:
             resume_gc()
             return True
         proc, err = got
-        if proc.poll() is None:
+        if proc.poll() is None and not (stop is not None and stop()):
             try:
                 compile_after_loop()
             except Exception:  # noqa: BLE001 (not needed now: the run compiles them when called)
@@ -272,7 +273,7 @@ def _exit_with_parent() -> None:
         os._exit(3)
 
 
-def main(argv: list[str]) -> None:
+def main(argv: list[str]) -> NoReturn:
     """The second process: compile, then exit at once (status 0), or with status 3 when the run
     is gone (_exit_with_parent)."""
     lookahead = argv[:1] == ["1"]

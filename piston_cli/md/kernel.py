@@ -1002,63 +1002,6 @@ _queue_update_call = _specialised(queue_update.py_func, "_queue_update_call")
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
-    """Run disk i's deferred crossing at the tick time tp (the disk is then past its cell's edge
-    and within the tolerance): move it to its new cell, scan the newly adjacent cells, and
-    change its event (and the queue) only if that found an earlier collision or if its next
-    crossing cannot be deferred too. The caller unlinked it from its bucket."""
-    _advance(i, tp, D)
-    dirn = bl[ux(i * NB + BD)]
-    bl[ux(i * NB + BK)] = -1
-    _move_cell_sel(i, dirn, DI, G, head, Q, I)
-    I[I_NDEFER] += 1
-    # The cached candidate is not checked for staleness (unlike predict's partial scan): if its
-    # partner changed, the disk's event (no later than the cached time: a crossing is never the
-    # event of a disk in a bucket) turns out stale when it comes and re-predicts it from
-    # scratch; every other pair of its old neighbourhood collides no earlier than the cached
-    # time, or is in the event of the other disk, which re-predicted since. So the strip is
-    # scanned against the cached time either way, and the partner's row is not read here.
-    bj = G[ux(i * NG + CP)]
-    side, nx, ny, wx, wy, x, y, u, w, cx, cy = _disk_state(i, D, G, P, Q)
-    sigma = P[P_SIGMA]
-    bc = G[ux(i * NG + CC)]
-    best0 = GF[ux(i * NG + CT)] - tp if bj >= 0 else INF
-    best, bj2, bc = _scan_strip_sel(i, dirn, cx, cy, nx, ny, side, tp, x, y, u, w, sigma * sigma,
-                                best0, bj, bc, D, DI, head)
-    changed = False
-    if bj2 != bj or best != best0:
-        GF[ux(i * NG + CT)] = tp + best
-        G[ux(i * NG + CP)] = bj2
-        G[ux(i * NG + CC)] = bc
-        if tp + best < et[ux(i)]:
-            et[ux(i)] = tp + best
-            EI[ux(i * NG + ETYPE)] = EV_DISK
-            EI[ux(i * NG + EPART)] = bj2
-            EI[ux(i * NG + ECNT)] = bc
-            changed = True
-    # the next crossing, against the disk's event (a collision or a wall: never a crossing)
-    # (times by reciprocals: a crossing time off by a rounding error changes nothing here)
-    iu = 1.0 / u
-    iw = 1.0 / w
-    tcx = _crossing_time_inv(cx, nx, wx, x, u, iu)
-    tcy = _crossing_time_inv(cy, ny, wy, y, w, iw)
-    tc, dirc = _first_crossing(tcx, tcy, et[ux(i)] - tp, u > 0.0, w > 0.0)
-    tl = min(tcx + P[ux(P_DX + side)] * abs(iu), tcy + P[ux(P_DY + side)] * abs(iw))
-    if tc < INF and not _bucket_try(i, tp, tc, dirc, tl, bl, bh, P, S, I):
-        et[ux(i)] = tp + tc
-        EI[ux(i * NG + ETYPE)] = EV_CELL
-        EI[ux(i * NG + EPART)] = dirc
-        changed = True
-    if changed:
-        _queue_update_call(i, et, hh, hb, bt)
-    # the moving piston learns of a disk that entered its zone; the zone test is done here, so
-    # that the call is made only for the few disks in the zone's columns
-    if Q[Q_FIXED] == 0 and cx >= I[ux(I_ZC0 + side)] and cx <= I[ux(I_ZC1 + side)]:
-        if _piston_check(i, tp, D, G, et, EI, P, Q, S, I):
-            _queue_update_call(Q[Q_N], et, hh, hb, bt)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def _prefetch_rows(i, D, G, bl):
     """Request disk i's float, int and bucket-link rows."""
     prefetch(D, i * ND)
@@ -1145,7 +1088,61 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
             _prefetch_crossing(nxt2, G, bl, head, Q)
         if nxt >= 0:
             _prefetch_crossing_disks(nxt, D, G, bl, head, Q)
-        _defer_cross(i, tp, D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I)
+        # ---- disk i's deferred crossing at the tick time tp (it is past its cell's edge and
+        #      within the tolerance; unlinked from its bucket above): move it to its new cell,
+        #      scan the newly adjacent cells, and change its event (and the queue) only if that
+        #      found an earlier collision or if its next crossing cannot be deferred too. Written
+        #      here, not as an inlined helper: numba's inliner deep-copies a helper's IR, and this
+        #      one's copy was 1-2 s of run_tick's compile (7.9-8.1 -> 5.9-6.8 s, the same code)
+        _advance(i, tp, D)
+        dirn = bl[ux(i * NB + BD)]
+        bl[ux(i * NB + BK)] = -1
+        _move_cell_sel(i, dirn, DI, G, head, Q, I)
+        I[I_NDEFER] += 1
+        # The cached candidate is not checked for staleness (unlike predict's partial scan): if its
+        # partner changed, the disk's event (no later than the cached time: a crossing is never the
+        # event of a disk in a bucket) turns out stale when it comes and re-predicts it from
+        # scratch; every other pair of its old neighbourhood collides no earlier than the cached
+        # time, or is in the event of the other disk, which re-predicted since. So the strip is
+        # scanned against the cached time either way, and the partner's row is not read here.
+        bj = G[ux(i * NG + CP)]
+        side, nx, ny, wx, wy, x, y, u, w, cx, cy = _disk_state(i, D, G, P, Q)
+        sigma = P[P_SIGMA]
+        bc = G[ux(i * NG + CC)]
+        best0 = GF[ux(i * NG + CT)] - tp if bj >= 0 else INF
+        best, bj2, bc = _scan_strip_sel(i, dirn, cx, cy, nx, ny, side, tp, x, y, u, w, sigma * sigma,
+                                    best0, bj, bc, D, DI, head)
+        changed = False
+        if bj2 != bj or best != best0:
+            GF[ux(i * NG + CT)] = tp + best
+            G[ux(i * NG + CP)] = bj2
+            G[ux(i * NG + CC)] = bc
+            if tp + best < et[ux(i)]:
+                et[ux(i)] = tp + best
+                EI[ux(i * NG + ETYPE)] = EV_DISK
+                EI[ux(i * NG + EPART)] = bj2
+                EI[ux(i * NG + ECNT)] = bc
+                changed = True
+        # the next crossing, against the disk's event (a collision or a wall: never a crossing)
+        # (times by reciprocals: a crossing time off by a rounding error changes nothing here)
+        iu = 1.0 / u
+        iw = 1.0 / w
+        tcx = _crossing_time_inv(cx, nx, wx, x, u, iu)
+        tcy = _crossing_time_inv(cy, ny, wy, y, w, iw)
+        tc, dirc = _first_crossing(tcx, tcy, et[ux(i)] - tp, u > 0.0, w > 0.0)
+        tl = min(tcx + P[ux(P_DX + side)] * abs(iu), tcy + P[ux(P_DY + side)] * abs(iw))
+        if tc < INF and not _bucket_try(i, tp, tc, dirc, tl, bl, bh, P, S, I):
+            et[ux(i)] = tp + tc
+            EI[ux(i * NG + ETYPE)] = EV_CELL
+            EI[ux(i * NG + EPART)] = dirc
+            changed = True
+        if changed:
+            _queue_update_call(i, et, hh, hb, bt)
+        # the moving piston learns of a disk that entered its zone; the zone test is done here, so
+        # that the call is made only for the few disks in the zone's columns
+        if Q[Q_FIXED] == 0 and cx >= I[ux(I_ZC0 + side)] and cx <= I[ux(I_ZC1 + side)]:
+            if _piston_check(i, tp, D, G, et, EI, P, Q, S, I):
+                _queue_update_call(Q[Q_N], et, hh, hb, bt)
         i = nxt
         nxt = nxt2
         nxt2 = nxt3

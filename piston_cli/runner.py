@@ -177,20 +177,7 @@ def run(
     extra_attrs: dict | None = None,
 ) -> RunSummary:
     """Run one configuration into ``out`` (H5MD). Raises GranpistonError subclasses on bad input."""
-    try:
-        return _run(cfg, Path(out), overwrite, resume, quiet, checkpoint_every, flush_seconds,
-                    progress_stream, extra_attrs)
-    finally:
-        # a cold numba cache paused the cyclic garbage collector while this process compiled
-        # (md/precompile.py): resumed here too, whatever ended the run (a failed output, an
-        # interrupt during the set-up); only if the MD engine was imported at all
-        pc = sys.modules.get("piston_cli.md.precompile")
-        if pc is not None:
-            pc.resume_gc()
-
-
-def _run(cfg, out, overwrite, resume, quiet, checkpoint_every, flush_seconds, progress_stream,
-         extra_attrs) -> RunSummary:
+    out = Path(out)
     check_output(out, overwrite=overwrite, resume=resume)
     config_toml = to_toml(cfg)
     ckpt = checkpoint_path(out)

@@ -25,7 +25,6 @@ or an MD run without checkpoint, is rerun from the start.
 from __future__ import annotations
 
 import fcntl
-import gc
 import itertools
 import json
 import math
@@ -256,18 +255,12 @@ def warm_worker() -> dict:
     cfg = from_dict(dict(model="md", N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0, T2=1.0,
                          t_end=5.0, seed=1, record={"per_decade": 2}))
     _WARM["dispatchers"] = _dispatchers()
+    from piston_cli.md.precompile import gc_paused
+
     # on a cold cache this compiles every kernel here: with the cyclic garbage collector paused,
-    # as the run does (md/precompile.py, _pause_gc: numba's front end ~25 % faster)
-    paused = gc.isenabled()
-    gc.disable()
-    try:
-        with tempfile.TemporaryDirectory(prefix="granpiston-warm-") as tmp:
-            runner.run(cfg, Path(tmp) / "warm.h5", quiet=True, checkpoint_every=1e9,
-                       flush_seconds=1e9)
-    finally:
-        if paused:
-            gc.enable()
-            gc.collect()
+    # as a run's own compiles are (numba's front end ~25 % faster)
+    with gc_paused(), tempfile.TemporaryDirectory(prefix="granpiston-warm-") as tmp:
+        runner.run(cfg, Path(tmp) / "warm.h5", quiet=True, checkpoint_every=1e9, flush_seconds=1e9)
     loaded, misses = _numba_state()
     _WARM["seconds"] = time.monotonic() - t0
     _WARM["info"] = dict(pid=os.getpid(), warm_seconds=_WARM["seconds"], numba_loaded=loaded, numba_compiled=misses)

@@ -29,16 +29,15 @@ def cold(monkeypatch):
     monkeypatch.setattr(precompile, "_loop", lambda la: types.SimpleNamespace(signatures=[]))
     monkeypatch.setattr(precompile, "_cached", lambda d: False)
     monkeypatch.delenv("GRANPISTON_PRECOMPILE", raising=False)
-    yield precompile
-    precompile.resume_gc()  # a test that failed midway leaves no paused collector behind
+    return precompile
 
 
 @pytest.fixture(autouse=True)
 def _collector_back_on():
+    """A test that failed midway leaves no paused collector behind."""
     import gc
 
     yield
-    precompile.resume_gc()
     gc.enable()
 
 
@@ -102,7 +101,7 @@ def test_cold_run_loads_the_loop_compiled_by_the_second_process(tmp_path):
     assert got["hits"] == 1 and got["misses"] == 0
     assert got["collisions"] == _small_run().collisions
     assert not list(tmp_path.rglob("kernel.run_block_lookahead-*"))  # only the variant needed
-    assert got["gc"]  # the collector, paused while this process compiled, runs again
+    assert got["gc"]  # the collector, paused while this process compiled, runs
     # the prediction the second process compiles first is the one rebuild called here (loaded
     # from the cache, or compiled here if the child was late): one signature, the same
     assert got["predict"] == [got["predict_child"]]
@@ -110,53 +109,50 @@ def test_cold_run_loads_the_loop_compiled_by_the_second_process(tmp_path):
 
 def test_the_collector_is_paused_only_while_compiling(cold, tmp_path, monkeypatch):
     """A cold start pauses the cyclic garbage collector (numba's compiles run ~25 % faster
-    without it) until the run waits for its loop, or until a run that fails in its set-up ends."""
+    without it) for this process's compiles of the loop's callees, and for those it does while
+    it waits, and for nothing else: it runs again when start and wait return, and a run that
+    fails in its set-up leaves it running."""
     import gc
 
     from piston_cli.md import engine
 
+    seen = []
+    monkeypatch.setattr(precompile, "compile_callees", lambda: seen.append(gc.isenabled()))
+    monkeypatch.setattr(precompile, "compile_after_loop", lambda: seen.append(gc.isenabled()))
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     assert gc.isenabled()
     precompile.start(False)
-    assert not gc.isenabled()
-    assert not precompile.wait(False, stop=lambda: True)
-    assert gc.isenabled()
-
-    paused = []
+    assert seen == [False] and gc.isenabled()
+    polls = iter([False, True])  # go on for the after-loop compile, then stop the wait
+    assert not precompile.wait(False, stop=lambda: next(polls))
+    assert seen == [False, False] and gc.isenabled()
 
     def refuse(cfg):
-        paused.append(not gc.isenabled())
         raise engine.ConfigError("no room")
 
     monkeypatch.setattr(engine, "initial_state", refuse)
     cfg = from_dict(dict(N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0, T2=1.0, t_end=5.0))
     with pytest.raises(engine.ConfigError):
         engine.prepare(cfg)
-    assert paused == [True] and gc.isenabled()
+    assert seen == [False, False, False] and gc.isenabled()
     precompile._stop_pending()
 
 
-def test_a_run_that_fails_after_a_cold_start_resumes_the_collector(tmp_path, monkeypatch):
-    """The collector paused by a cold start (faked) is resumed when the run fails between the
-    set-up and the event loop (here: the output cannot be created)."""
+def test_gc_paused_restores_the_collector_as_it_was():
     import gc
 
-    from piston_cli import runner
-    from piston_cli.errors import OutputError
-    from piston_cli.io import h5md
-
-    monkeypatch.setattr(precompile, "start", lambda la, on_cold=None: precompile._pause_gc())
-
-    def no_file(*a, **k):
-        assert not gc.isenabled()  # paused by the (faked) cold start
-        raise OSError(28, "No space left on device")
-
-    monkeypatch.setattr(h5md, "H5MDWriter", no_file)
-    cfg = from_dict(dict(model="md", N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0,
-                         T2=1.0, t_end=5.0))
-    with pytest.raises(OutputError):
-        runner.run(cfg, tmp_path / "a.h5")
+    with pytest.raises(RuntimeError):
+        with precompile.gc_paused():
+            assert not gc.isenabled()
+            raise RuntimeError("a failed compile")
     assert gc.isenabled()
+    gc.disable()
+    try:
+        with precompile.gc_paused():
+            pass
+        assert not gc.isenabled()  # off before: off after
+    finally:
+        gc.enable()
 
 
 def test_only_a_cold_start_calls_on_cold(cold, tmp_path, monkeypatch):

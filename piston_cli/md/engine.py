@@ -435,12 +435,8 @@ def prepare(cfg: RunConfig, on_compile=None) -> MdState:
     _check_size(cfg)
     # first: the second process then overlaps the placement's compile too (a configuration that
     # the placement refuses ends the run, and its exit stops the child)
-    try:
-        _start_loop_compile(cfg, on_compile)
-        return initial_state(cfg)
-    except BaseException:
-        precompile.resume_gc()  # no run follows to resume it (precompile._pause_gc)
-        raise
+    _start_loop_compile(cfg, on_compile)
+    return initial_state(cfg)
 
 
 def _start_loop_compile(cfg: RunConfig, on_compile=None) -> None:
@@ -468,15 +464,6 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
     :func:`prepare` (built here if None). ``on_compile``: as for :func:`prepare`, when this
     call starts the compile (a resume, or no ``prepared``).
     """
-    try:
-        return _run_md(cfg, times, writer, control, checkpoint_path, resume, prepared, on_compile)
-    finally:
-        # a cold cache paused the garbage collector while this process compiled (precompile.py);
-        # the loop's wait resumes it, and so does any earlier end of the run
-        precompile.resume_gc()
-
-
-def _run_md(cfg, times, writer, control, checkpoint_path, resume, prepared, on_compile) -> MdResult:
     wall0 = time.monotonic()
     checkpoint_path = Path(checkpoint_path)
     times = np.ascontiguousarray(np.asarray(times, dtype=np.float64))

@@ -685,12 +685,9 @@ def _in_zone(i, G, Q, I):
 def _piston_check(i, t, D, G, et, EI, P, Q, S, I):
     """After disk i changed (at time t): make it the piston's event if it hits first (the
     caller restores the queue for particle N). Returns True if the piston's event changed.
-    Called, not inlined (see _piston_event); its callers test the zone first (_in_zone), so that
-    a disk outside it costs no call, and the test here is a guard."""
-    s = G[ux(i * NG + SIDE)]
-    cx = G[ux(i * NG + CELL)] // Q[ux(Q_NY + s)]
-    if cx < I[ux(I_ZC0 + s)] or cx > I[ux(I_ZC1 + s)]:
-        return False
+    Called, not inlined (see _piston_event), and only for a disk in the zone: its callers test
+    that first (_in_zone, or run_tick with the disk's column at hand), so that a disk outside it
+    costs no call."""
     X, V = _piston_at(t, S, P)
     tt = t + _contact_time(i, t, X, V, D, G, P)
     N = Q[Q_N]

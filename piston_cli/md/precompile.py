@@ -11,7 +11,7 @@ type inference needs only ~12 s after it started and then loads from the cache, 
 placement, the renumbering and rebuild (which loads the prediction); :func:`wait`, called before
 the first block of events, compiles what the run needs after the loop (:func:`compile_after_loop`)
 and waits for the child, and the run then loads the loop from the cache instead of compiling
-it. Both processes compile with the cyclic garbage collector paused (:func:`_pause_gc`). Cold
+it. Both processes compile with the cyclic garbage collector paused (:func:`gc_paused`). Cold
 fig. 1 on the AMD host: 19-28 s, against 34-42 s for the eleventh round's scheme in the same
 phase of the host (docs/performance.md, twelfth round).
 
@@ -32,6 +32,7 @@ stops a child it has not waited for at exit.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import gc
 import os
 import subprocess
@@ -52,31 +53,24 @@ _pending: dict[bool, tuple[subprocess.Popen, object]] = {}
 _lock = threading.Lock()
 #: how long a run waits for the second process before compiling the loop itself
 WAIT_SECONDS = 600.0
-#: whether start() paused this process's cyclic garbage collector (resume_gc restores it)
-_gc_paused = False
 
 
-def _pause_gc() -> None:
-    """Pause the cyclic garbage collector while a cold cache is compiled. numba's front end
-    builds large graphs of IR objects (copied again for every inlined helper), and the
-    collector's full passes over them took a quarter of a compile: the event loop 20.5-24.2 ->
-    15.5-17.5 s, its callees 14.9-17.4 -> 12.4-15.2 s (docs/performance.md, twelfth round).
-    Reference counting still frees everything outside a cycle; the cycles (~170 MB of peak RSS
-    for the event loop's compile) are freed when the collector resumes."""
-    global _gc_paused
-    if gc.isenabled():
-        gc.disable()
-        _gc_paused = True
-
-
-def resume_gc() -> None:
-    """Undo _pause_gc (idempotent): called when the run waits for the loop, and by the engine
-    when a run ends before that (an error in its set-up)."""
-    global _gc_paused
-    if _gc_paused:
-        _gc_paused = False
-        gc.enable()
-        gc.collect()
+@contextlib.contextmanager
+def gc_paused():
+    """The cyclic garbage collector paused for the duration (as it was, after). For numba's
+    compiles on a cold cache: its front end builds large graphs of IR objects (copied again for
+    every inlined helper), and the collector's full passes over them took a quarter of a
+    compile: the event loop 20.5-24.2 -> 15.5-17.5 s, its callees 14.9-17.4 -> 12.4-15.2 s
+    (docs/performance.md, twelfth round). Reference counting still frees everything outside a
+    cycle; the cycles (~170 MB of peak RSS for the event loop's compile) are freed by the
+    collector's next passes."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def _loop(lookahead: bool):
@@ -122,10 +116,10 @@ def start(lookahead: bool, on_cold=None) -> None:
         except Exception:  # noqa: BLE001 (no second process: the run compiles the loop itself)
             return
         _pending[lookahead] = (proc, err)
-        _pause_gc()
     if on_cold is not None:
         on_cold()
-    compile_callees()
+    with gc_paused():
+        compile_callees()
 
 
 def wait(lookahead: bool, stop=None) -> bool:
@@ -138,15 +132,14 @@ def wait(lookahead: bool, stop=None) -> bool:
     with _lock:
         got = _pending.pop(lookahead, None)
         if got is None:
-            resume_gc()
             return True
         proc, err = got
         if proc.poll() is None and not (stop is not None and stop()):
             try:
-                compile_after_loop()
+                with gc_paused():
+                    compile_after_loop()
             except Exception:  # noqa: BLE001 (not needed now: the run compiles them when called)
                 pass
-        resume_gc()  # this process's compiles are done
         t_end = time.monotonic() + WAIT_SECONDS
         while proc.poll() is None:
             stopped = stop is not None and stop()
@@ -278,7 +271,7 @@ def main(argv: list[str]) -> NoReturn:
     is gone (_exit_with_parent)."""
     lookahead = argv[:1] == ["1"]
     threading.Thread(target=_exit_with_parent, daemon=True).start()
-    gc.disable()  # see _pause_gc; this process ends when the compile does
+    gc.disable()  # see gc_paused; this process ends when the compile does
     compile_predict()
     _loop(lookahead).compile(loop_types())
     # the cache files are written (atomically, numba renames them); end now: the interpreter's

@@ -31,6 +31,7 @@ from numba import njit
 
 from bench_md import engine_for, scene, step, warm_cpu
 from piston_cli.md import kernel as K
+from piston_cli.md.intrinsics import stack_i64
 from piston_cli.md.engine import _aligned_zeros
 from piston_cli.md import queue as Qm
 
@@ -44,14 +45,20 @@ OPTS = dict(K.NO_NRT, cache=False)
 
 @njit(**OPTS)
 def _full(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
+    buf = stack_i64(40)  # K.SCAN_BUF_SIZE
     for i in order:
-        K.predict(i, D[i * K.ND + K.TL], -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
+        buf[K.BUF_CELL] = -1  # each call a prediction of its own, as after a crossing
+        K.predict(i, D[i * K.ND + K.TL], -1, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S,
+                  I)
 
 
 @njit(**OPTS)
 def _partial(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
+    buf = stack_i64(40)  # K.SCAN_BUF_SIZE
     for i in order:
-        K.predict(i, D[i * K.ND + K.TL], i & 3, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
+        buf[K.BUF_CELL] = -1  # each call a prediction of its own, as after a crossing
+        K.predict(i, D[i * K.ND + K.TL], i & 3, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S,
+                  I)
 
 
 @njit(cache=False, inline="always")

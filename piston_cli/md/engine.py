@@ -327,6 +327,7 @@ class _Engine:
             self.Q[K.Q_NY + side] = ny
             self.P[K.P_WX + side] = wx
             self.P[K.P_WY + side] = wy
+            self.P[K.P_INVNY + side] = 1.0 / ny
         self.P[K.P_ZONE] = 0.5 * min(self.P[K.P_WX], self.P[K.P_WX + 1])
         self.set_deferral()
 

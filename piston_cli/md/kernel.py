@@ -148,7 +148,8 @@ P_STALL_DT = 17  # a window of stall_events events shorter than this is a stall 
 P_DX, P_DY = 18, 20  # 18, 19 and 20, 21: crossing tolerance of side s per axis (0: exact crossings)
 P_TAU = 22  # tick of the deferred crossings (0: none deferred)
 P_TAUINV = 23  # 1 / P_TAU
-NP = 24
+P_INVNY = 24  # 24, 25: 1 / Q[Q_NY + s], for a cell's column without an integer division
+NP = 26
 # ---- int parameters Q (cell counts per side s: Q[Q_NX + s], Q[Q_NY + s])
 Q_N, Q_N1, Q_N2, Q_FIXED, Q_STALL_EVENTS, Q_SYNC_EVENTS, Q_MAX_EVENTS = range(7)
 Q_NX, Q_NY = 7, 9  # 7, 8 and 9, 10
@@ -255,11 +256,15 @@ def _scan_cell(i, j, t, x, y, u, w, sigma2, best, bj, D, DI):
     return best, bj
 
 
-#: candidates a full scan collects before it times them four at a time (pair_times4); its
-#: buffer, stack_i64(36) in predict, holds SCAN_BUF + 4 (the padding of the last group): the
-#: size must be a literal there, so change both together
+#: candidates a full scan collects before it times them four at a time (pair_times4). Its
+#: buffer (stack_i64(SCAN_BUF_SIZE) in the caller of predict, which passes it in) holds
+#: SCAN_BUF + 4 (the padding of the last group), then what the last full scan collected: its
+#: cell (BUF_CELL; -1: nothing reusable), side (BUF_SIDE) and count (BUF_N). stack_i64 needs a
+#: literal, so the callers write 40: keep them equal to SCAN_BUF_SIZE
 SCAN_BUF = 32
-assert SCAN_BUF % 4 == 0 and SCAN_BUF + 4 <= 36
+BUF_CELL, BUF_SIDE, BUF_N = SCAN_BUF + 4, SCAN_BUF + 5, SCAN_BUF + 6
+SCAN_BUF_SIZE = 40
+assert SCAN_BUF % 4 == 0 and BUF_N < SCAN_BUF_SIZE
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -294,6 +299,7 @@ def _buf_cell(buf, n, j, i, t, x, y, u, w, sigma2, best, bj, D, DI):
             if n == SCAN_BUF:
                 best, bj = _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D)
                 n = 0
+                buf[BUF_CELL] = -1  # the buffer no longer holds the whole neighbourhood
             if k < 0:
                 break
             buf[ux(n)] = k
@@ -356,13 +362,22 @@ def _scan_strip_sel(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, 
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _column(c, side, P):
+    """c // ny for a cell c >= 0 of side s's grid, by a multiply: (c + 1/2) / ny lies at least
+    1 / (2 ny) from an integer, which the product's rounding error (below nx 2**-52) cannot
+    reach, so the truncation is exact. (An integer division is ~15 cycles on the crossings'
+    critical path: the cell's column decides which heads they read.)"""
+    return int((c + 0.5) * P[ux(P_INVNY + side)])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _disk_state(i, D, G, P, Q):
     """Disk i's side, its grid (nx, ny cells of wx x wy), position, velocity and cell (column,
     row): what a prediction starts from."""
     side = G[ux(i * NG + SIDE)]
     ny = Q[ux(Q_NY + side)]
     c = G[ux(i * NG + CELL)]
-    cx = c // ny
+    cx = _column(c, side, P)
     return (side, Q[ux(Q_NX + side)], ny, P[ux(P_WX + side)], P[ux(P_WY + side)],
             D[ux(i * ND + RX)], D[ux(i * ND + RY)], D[ux(i * ND + VX)], D[ux(i * ND + VY)], cx,
             c - cx * ny)
@@ -488,12 +503,18 @@ def _defer_schedule(i, t, tc, dirc, tcx, tcy, u, w, side, bl, bh, P, S, I):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
+def predict(i, t, scan, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
     """New event of disk i, which is at time t (D[i * ND + TL] == t).
 
     scan = -1: full prediction (all 9 neighbour cells); scan = 0..3: the disk just crossed into
     its cell in direction scan, only the newly adjacent cells are scanned and the cached best
     collision (GF[i * NG + CT], G[i * NG + CP], G[i * NG + CC]) is kept.
+
+    buf: the full scan's buffer (SCAN_BUF_SIZE). If its BUF_CELL and BUF_SIDE name disk i's cell,
+    it still holds that cell's 9 lists as the last full scan collected them, and the walk is
+    skipped: the caller sets BUF_CELL = -1 whenever a cell list may have changed since (the
+    event loop: before each event's predictions; a prediction changes no list). The same
+    candidates in the same order, so the same result.
     """
     sigma = P[P_SIGMA]
     h = 0.5 * sigma
@@ -513,12 +534,19 @@ def predict(i, t, scan, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
         bj = -1
         # (the first disk of each cell was requested before the walk until the tenth round; with
         # the walk apart from the timing that cost 2-3 %, paired: N = 1e4 dense and dilute)
-        buf = stack_i64(36)  # SCAN_BUF + 4 (a literal: the size of a stack buffer)
-        n = 0
-        for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
-            for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                n, best, bj = _buf_cell(buf, n, head[ux(side), ux(ix * ny + iy)], i, t, x, y, u,
-                                        w, sigma2, best, bj, D, DI)
+        c = cx * ny + cy
+        if buf[BUF_CELL] == c and buf[BUF_SIDE] == side:
+            # the other disk of a collision in the same cell (dilute: 2 in 3 collisions)
+            n = buf[BUF_N]
+        else:
+            buf[BUF_CELL] = c
+            buf[BUF_SIDE] = side
+            n = 0
+            for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
+                for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                    n, best, bj = _buf_cell(buf, n, head[ux(side), ux(ix * ny + iy)], i, t, x, y,
+                                            u, w, sigma2, best, bj, D, DI)
+            buf[BUF_N] = n
         best, bj = _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D)
         bt = t + best
         bc = int(D[ux(bj * ND + CNT)]) if bj >= 0 else 0
@@ -765,8 +793,11 @@ def rebuild(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     S[S_KE1] = ke1
     S[S_KE2] = ke2
     I[I_PCNT] = 0
+    # the disks are in cell order (renumbered before): most share the last one's buffer
+    buf = stack_i64(40)  # SCAN_BUF_SIZE
+    buf[BUF_CELL] = -1
     for i in range(N):
-        _predict_call(i, t, -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
+        _predict_call(i, t, -1, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
     S[S_XZ] = _piston_at(t, S, P)[0]
     _set_zone(S, P, Q, I)
     piston_full(t, D, DI, G, et, EI, head, P, Q, S, I)
@@ -1251,6 +1282,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
     stall_events = Q[Q_STALL_EVENTS]
     fixed = Q[Q_FIXED] != 0
     lookahead = LOOKAHEAD
+    buf = stack_i64(40)  # the full scans' buffer (SCAN_BUF_SIZE), see predict
     n_done = 0
     guess = -1  # look-ahead: the event after this one, as guessed at the end of the last one
     tbase = S[S_TBASE]  # moved only at sync points, outside this call
@@ -1351,12 +1383,13 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         #      heap walk (N = 1e6 +3.2 %, N = 1e4 +3 % within the noise, four and five runs each).
         if lookahead and p2 >= 0:
             _prefetch_first_disks(p2, G[ux(p2 * NG + CELL)], D, G, head, Q)
-        for k in range(2):
+        buf[BUF_CELL] = -1  # the event may have moved a disk: the second prediction may reuse
+        for k in range(2):  # the first one's neighbours, no earlier ones
             idx = p1 if k == 0 else p2
             if idx < 0:
                 continue
-            predict(idx, te, scan1 if k == 0 else -1, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S,
-                    I)
+            predict(idx, te, scan1 if k == 0 else -1, buf, D, DI, G, GF, et, EI, head, bl, bh, P,
+                    Q, S, I)
         # look-ahead: the last stage of the pipeline (below) for the next event as guessed at the
         # end of the last one, issued before the queue updates, whose heap walks at N = 1e6 miss
         # the caches: its requests then overlap with them (+3.9 %, four processes each). Not

@@ -237,13 +237,15 @@ def compile_after_loop() -> None:
 
 
 def predict_call_types() -> tuple:
-    """The numba types of rebuild's call of _predict_call: a disk's index, the time and the
-    literal -1 (no crossing direction), which numba types as Literal[int](-1), then the arrays."""
+    """The numba types of rebuild's call of _predict_call: a disk's index, the time, the
+    literal -1 (no crossing direction), which numba types as Literal[int](-1), the scan's stack
+    buffer, then the arrays."""
     from numba import types
 
     a = _loop_args()
     D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I = a[:16]
-    return (types.int64, types.float64, types.literal(-1)) + _types(
+    buf = types.Array(types.int64, 1, "C")  # rebuild's stack buffer
+    return (types.int64, types.float64, types.literal(-1), buf) + _types(
         (D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I))
 
 

@@ -55,6 +55,31 @@ def test_random_updates_keep_the_minimum(n, bsh):
     _check(et, hh, hb, bt)
 
 
+@pytest.mark.parametrize("bsh", [4, 5])
+@pytest.mark.parametrize("n", [1, 17, 1000])
+def test_lowering_an_event_equals_the_whole_update(n, bsh):
+    """queue_lower (the deferred crossings' decrease-only update) leaves the queue exactly as
+    queue_update would, for decreases to any time (an equal one, one below the block's minimum
+    or the global one) interleaved with the loop's pop-and-reschedule."""
+    rng = np.random.default_rng(n + bsh)
+    et = rng.exponential(size=n)
+    hh, hb, bt = Q.allocate(n, _zeros, bsh)
+    Q.queue_build(et, hh, hb, bt)
+    ref = [a.copy() for a in (et, hh, hb, bt)]
+    for step in range(3000):
+        top, t = Q.queue_top(hh, hb)
+        for e, h, b, tb in ((et, hh, hb, bt), ref):
+            e[top] = t + 1.0 + (step % 7)
+            Q.queue_update(top, e, h, b, tb)
+        j = int(rng.integers(n))
+        new = et[j] if rng.random() < 0.2 else t + rng.random() * (et[j] - t)
+        et[j] = ref[0][j] = new
+        Q.queue_lower(j, et, hh, hb, bt)
+        Q.queue_update(j, *ref)
+        assert all(np.array_equal(a, r) for a, r in zip((et, hh, hb, bt), ref))
+    _check(et, hh, hb, bt)
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.sampled_from([1, 4]),
        st.lists(st.tuples(st.integers(0, 99), st.floats(0, 3, allow_nan=False),

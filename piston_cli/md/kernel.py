@@ -65,7 +65,7 @@ import numpy as np
 from numba import njit
 
 from piston_cli.md.intrinsics import prefetch, stack_i64, ux
-from piston_cli.md.queue import (queue_build, queue_next_two, queue_prefetch_block,
+from piston_cli.md.queue import (queue_build, queue_lower, queue_next_two, queue_prefetch_block,
                                  queue_runner_up, queue_top, queue_update)
 from piston_cli.md.rules import disk_disk, disk_disk_loss, disk_piston, gap_time, pair_time_below
 from piston_cli.md.simd import ROW_LAYOUT, pair_times4
@@ -108,7 +108,7 @@ def _specialised(pyfunc, name, **constants):
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
     "intrinsics.py": "c0d3cfe537cbef72",
-    "queue.py": "c962ec017272a868",
+    "queue.py": "5946e54fb0a16bc6",
     "rules.py": "8a89ebd7098d954f",
     "simd.py": "72beee2b03aecb21",
 }
@@ -1141,11 +1141,12 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
         best, bj2, bc = _scan_strip_sel(i, dirn, cx, cy, nx, ny, side, tp, x, y, u, w, sigma * sigma,
                                     best0, bj, bc, D, DI, head)
         changed = False
+        te0 = et[ux(i)]
         if bj2 != bj or best != best0:
             GF[ux(i * NG + CT)] = tp + best
             G[ux(i * NG + CP)] = bj2
             G[ux(i * NG + CC)] = bc
-            if tp + best < et[ux(i)]:
+            if tp + best < te0:
                 et[ux(i)] = tp + best
                 EI[ux(i * NG + ETYPE)] = EV_DISK
                 EI[ux(i * NG + EPART)] = bj2
@@ -1164,8 +1165,14 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
             EI[ux(i * NG + ETYPE)] = EV_CELL
             EI[ux(i * NG + EPART)] = dirc
             changed = True
+        # the event changed for 12 % of the crossings (dilute benchmark), always to an earlier
+        # one but for a crossing time rounded past the old event: the queue's decrease (inlined)
+        # instead of its whole update (a call): dilute +1.5 / +2.0 / +1.0 % (paired)
         if changed:
-            _queue_update_call(i, et, hh, hb, bt)
+            if et[ux(i)] <= te0:
+                queue_lower(i, et, hh, hb, bt)
+            else:
+                _queue_update_call(i, et, hh, hb, bt)
         # the moving piston learns of a disk that entered its zone; the zone test is done here, so
         # that the call is made only for the few disks in the zone's columns
         if Q[Q_FIXED] == 0 and cx >= I[ux(I_ZC0 + side)] and cx <= I[ux(I_ZC1 + side)]:

@@ -204,6 +204,21 @@ def queue_update(idx, et, hh, hb, bt):
 
 
 @njit(**_OPTS, inline="always")
+def queue_lower(idx, et, hh, hb, bt):
+    """Restore the queue after et[idx] decreased (or stayed): queue_update's first branch only,
+    which is all a decrease can need (if idx was its block's minimum it still is, at the lower
+    time). For the deferred crossings (kernel.run_tick), whose event changes are all earlier
+    events: a small inlined copy, where the whole update is a call (its block rescan and
+    sift-down, inlined there, tripled run_tick's compile time)."""
+    b = idx >> int_bits(hh[BSH_AT])
+    t = et[ux(idx)]
+    if t < bt[ux(b)]:
+        bt[ux(b)] = t
+        hb[ux(2 * b + ARG)] = idx
+        _sift_up(hb[ux(2 * b + SLOT)], t, b, hh, hb)
+
+
+@njit(**_OPTS, inline="always")
 def queue_prefetch_block(idx, et, hh):
     """Request the cache lines of particle idx's block of ``et`` (the event loop knows the next
     event's particle one event early; at N = 1e6 its block's rescan would otherwise start with a

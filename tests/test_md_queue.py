@@ -249,23 +249,29 @@ def test_unsigned_index_reads_and_writes_the_same_elements_without_wrap_around()
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.lists(st.sampled_from([0.0, -1.5, 2.0, 3.0, 1e-300, 7.25, np.inf]), min_size=16,
-                max_size=16),
+@given(st.sampled_from([16, 32]).flatmap(lambda n: st.lists(
+           st.sampled_from([0.0, -1.5, 2.0, 3.0, 1e-300, 7.25, np.inf]), min_size=n, max_size=n)),
        st.integers(0, 8))
-def test_first_min16_is_the_first_minimum(values, offset):
-    """first_min16(A, k) is (argmin, min) of A[k : k + 16], the first position on a tie (values
-    drawn from a few, so ties are common; inf included), at any offset into the array."""
+def test_first_min_is_the_first_minimum(values, offset):
+    """first_min16(A, k) and first_min32 are (argmin, min) of A[k : k + 16] (32), the first
+    position on a tie (values drawn from a few, so ties are common; inf included), at any
+    offset into the array."""
     from numba import njit
 
-    from piston_cli.md.intrinsics import first_min16
+    from piston_cli.md.intrinsics import first_min16, first_min32
 
     @njit(cache=False, _nrt=False)
-    def f(A, k):
+    def f16(A, k):
         return first_min16(A, k)
 
-    A = np.full(offset + 16 + 3, -7.0)  # smaller values outside the window must not count
-    A[offset:offset + 16] = values
-    p, m = f(A, offset)
+    @njit(cache=False, _nrt=False)
+    def f32(A, k):
+        return first_min32(A, k)
+
+    n = len(values)
+    A = np.full(offset + n + 3, -7.0)  # smaller values outside the window must not count
+    A[offset:offset + n] = values
+    p, m = (f16 if n == 16 else f32)(A, offset)
     w = np.array(values)
     assert (p, m) == (int(np.argmin(w)), w.min())
 

@@ -32,7 +32,10 @@ at N = 1e4 went 43.5 -> 38.0 ns (bench_kernels) and the dense event loop +2 % (p
 same tree over the 8 children of a heap slot made the queue slower (39 -> 59 ns), both in the
 sift-down and for the runner-up: there the result is the address of the next load, which the
 branchy loop reaches early by predicting its branches, and the children were just written by
-scalar stores, which a wide load cannot take from the store buffer.
+scalar stores, which a wide load cannot take from the store buffer. ``first_min32`` is the
+same tree over 32 doubles, for the blocks of 32 above 2**18 particles (thirteenth round: N =
+1e6 +4.2 / -1.1 / -2.0 / +8.9 % in four sets of 3-4 fresh processes, the same states; until
+then those blocks were rescanned by the loop).
 
 This module is inlined into the cached kernels of kernel.py and queue.py, whose caches do not
 see changes here: after editing it, update ``INLINED_SOURCES`` in both (tests/test_md_queue.py
@@ -158,9 +161,10 @@ def _first_min(n):
     return intrinsic(first_min)
 
 
-#: (p, m): the first minimum m = arr[k + p] of arr[k : k + 16], without a branch (see
-#: the module docstring); arr[k : k + 16] must lie inside arr (not checked)
+#: (p, m): the first minimum m = arr[k + p] of arr[k : k + 16] (32), without a branch (see
+#: the module docstring); arr[k : k + 16] (32) must lie inside arr (not checked)
 first_min16 = _first_min(16)
+first_min32 = _first_min(32)
 
 
 @intrinsic

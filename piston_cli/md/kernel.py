@@ -107,8 +107,8 @@ def _specialised(pyfunc, name, **constants):
 #: old loop and crashed). Their hashes are recorded here, so changing them changes this file
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
-    "intrinsics.py": "c0d3cfe537cbef72",
-    "queue.py": "5946e54fb0a16bc6",
+    "intrinsics.py": "1f951349a6fe9ba4",
+    "queue.py": "2e99d783a39f42b2",
     "rules.py": "8a89ebd7098d954f",
     "simd.py": "72beee2b03aecb21",
 }

@@ -39,13 +39,13 @@ import math
 import numpy as np
 from numba import njit
 
-from piston_cli.md.intrinsics import first_min16, float_bits, int_bits, prefetch, ux
+from piston_cli.md.intrinsics import first_min16, first_min32, float_bits, int_bits, prefetch, ux
 
 INF = math.inf
 
 #: the hashes of the modules inlined into this module's cached kernels (see kernel.py's table)
 INLINED_SOURCES = {
-    "intrinsics.py": "c0d3cfe537cbef72",
+    "intrinsics.py": "1f951349a6fe9ba4",
 }
 
 #: options of these kernels: no allocation, hence no reference counting (kernel.NO_NRT)
@@ -65,7 +65,9 @@ def block_shift(n: int) -> int:
 
     Measured (docs/performance.md): at N = 1e4 blocks of 16 are 4-5 % faster than 32 (a shorter
     rescan; the heap over N/16 blocks is in L1 anyway), at N = 1e6 blocks of 32 are 2 % faster
-    (the heap over the blocks stays at 500 KB, inside L2); 64 is slower at N = 1e4."""
+    (the heap over the blocks stays at 500 KB, inside L2); 64 is slower at N = 1e4. Both
+    sizes are rescanned by a vector tree (first_min16, first_min32; with it, blocks of 16 at
+    N = 1e6 ran at 0.81 / 0.93 of blocks of 32, thirteenth round)."""
     return 4 if n <= (1 << 18) else 5
 
 
@@ -171,6 +173,9 @@ def _block_scan(b, bsh, et, hb, bt):
         # a vector tree, no branches (intrinsics.first_min16; the lowest index on a tie, as the
         # loop below)
         q, m = first_min16(et, ux(lo))
+        a = lo + q
+    elif hi - lo == 32:
+        q, m = first_min32(et, ux(lo))
         a = lo + q
     else:
         m = et[ux(lo)]

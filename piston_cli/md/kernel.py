@@ -1133,16 +1133,21 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
         # scratch; every other pair of its old neighbourhood collides no earlier than the cached
         # time, or is in the event of the other disk, which re-predicted since. So the strip is
         # scanned against the cached time either way, and the partner's row is not read here.
-        bj = G[ux(i * NG + CP)]
+        #   The strip is scanned against the disk's event too, when that comes first (a wall):
+        # a candidate later than the event needs no record, since the event, or any other one
+        # of the disk before it, re-predicts the disk from scratch. (The disk is in a bucket, so
+        # its event is not a crossing, the one event that keeps the cache; a crossing made an
+        # event below comes before the old event, and its partial prediction finds the old wall
+        # or cached collision again.) Fewer candidates reach the square root and fewer caches
+        # are rewritten: dilute +5.1 / +1.8 / +3.5 % (paired), the same states.
         side, nx, ny, wx, wy, x, y, u, w, cx, cy = _disk_state(i, D, G, P, Q)
         sigma = P[P_SIGMA]
-        bc = G[ux(i * NG + CC)]
-        best0 = GF[ux(i * NG + CT)] - tp if bj >= 0 else INF
-        best, bj2, bc = _scan_strip_sel(i, dirn, cx, cy, nx, ny, side, tp, x, y, u, w, sigma * sigma,
-                                    best0, bj, bc, D, DI, head)
-        changed = False
         te0 = et[ux(i)]
-        if bj2 != bj or best != best0:
+        bound = min(GF[ux(i * NG + CT)] - tp if G[ux(i * NG + CP)] >= 0 else INF, te0 - tp)
+        best, bj2, bc = _scan_strip_sel(i, dirn, cx, cy, nx, ny, side, tp, x, y, u, w, sigma * sigma,
+                                    bound, -1, 0, D, DI, head)
+        changed = False
+        if bj2 >= 0:
             GF[ux(i * NG + CT)] = tp + best
             G[ux(i * NG + CP)] = bj2
             G[ux(i * NG + CC)] = bc

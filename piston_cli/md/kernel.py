@@ -1139,7 +1139,9 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
         # its event is not a crossing, the one event that keeps the cache; a crossing made an
         # event below comes before the old event, and its partial prediction finds the old wall
         # or cached collision again.) Fewer candidates reach the square root and fewer caches
-        # are rewritten: dilute +5.1 / +1.8 / +3.5 % (paired), the same states.
+        # are rewritten: dilute +5.1 / +1.8 / +3.5 % (paired), the same state. The same
+        # trajectories in exact arithmetic, not always in the last bits: an exact crossing may
+        # find an older cache stale and scan in full (fig. 1 changed; docs/performance.md).
         side, nx, ny, wx, wy, x, y, u, w, cx, cy = _disk_state(i, D, G, P, Q)
         sigma = P[P_SIGMA]
         te0 = et[ux(i)]

@@ -534,7 +534,7 @@ def predict(i, t, scan, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
         bj = -1
         # (the first disk of each cell was requested before the walk until the tenth round; with
         # the walk apart from the timing that cost 2-3 %, paired: N = 1e4 dense and dilute)
-        c = cx * ny + cy
+        c = G[ux(i * NG + CELL)]
         if buf[BUF_CELL] == c and buf[BUF_SIDE] == side:
             # the other disk of a collision in the same cell (dilute: 2 in 3 collisions)
             n = buf[BUF_N]
@@ -702,11 +702,17 @@ def piston_full(t, D, DI, G, et, EI, head, P, Q, S, I):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _in_zone(i, G, Q, I):
-    """Whether disk i's cell is in its side's zone columns (where it may reach the piston)."""
-    s = G[ux(i * NG + SIDE)]
-    cx = G[ux(i * NG + CELL)] // Q[ux(Q_NY + s)]
+def _zone_column(cx, s, I):
+    """Whether column cx of side s's grid is one of the zone's (where a disk may reach the
+    piston)."""
     return cx >= I[ux(I_ZC0 + s)] and cx <= I[ux(I_ZC1 + s)]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _in_zone(i, G, P, I):
+    """Whether disk i's cell is in its side's zone columns."""
+    s = G[ux(i * NG + SIDE)]
+    return _zone_column(_column(G[ux(i * NG + CELL)], s, P), s, I)
 
 
 @njit(**NO_NRT)
@@ -1182,7 +1188,7 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
                 _queue_update_call(i, et, hh, hb, bt)
         # the moving piston learns of a disk that entered its zone; the zone test is done here, so
         # that the call is made only for the few disks in the zone's columns
-        if Q[Q_FIXED] == 0 and cx >= I[ux(I_ZC0 + side)] and cx <= I[ux(I_ZC1 + side)]:
+        if Q[Q_FIXED] == 0 and _zone_column(cx, side, I):
             if _piston_check(i, tp, D, G, et, EI, P, Q, S, I):
                 _queue_update_call(Q[Q_N], et, hh, hb, bt)
         i = nxt
@@ -1416,7 +1422,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
             if idx < 0:
                 continue
             queue_update(idx, et, hh, hb, bt)
-            if not fixed and not rescan_piston and _in_zone(idx, G, Q, I):
+            if not fixed and not rescan_piston and _in_zone(idx, G, P, I):
                 if _piston_check(idx, te, D, G, et, EI, P, Q, S, I):
                     piston_moved = True
         if rescan_piston:

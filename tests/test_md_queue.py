@@ -16,30 +16,57 @@ def _zeros(n):
     return np.zeros(n)
 
 
+def _elements(hh):
+    """The heap's elements: the blocks, or the superblocks (their numbers in bt and hb)."""
+    first = Q.queue_super_base(hh) if Q.queue_super_shift(hh) else 0
+    return range(first, first + Q.n_queue_blocks(hh))
+
+
+def _particle(e, hh, hb):
+    """The particle with the earliest event of heap element e."""
+    a = hb[2 * e + Q.ARG]
+    return hb[2 * a + Q.ARG] if Q.queue_super_shift(hh) else a
+
+
 def _check(et, hh, hb, bt):
     idx, t = Q.queue_top(hh, hb)
     assert t == et.min()
     assert et[idx] == t
-    # every block's minimum and the heap order
-    nb = Q.n_queue_blocks(hb)
+    # every block's minimum, every superblock's, and the heap order
     bsh = Q.queue_block_shift(hh)
+    ssh = Q.queue_super_shift(hh)
+    nb = Q.n_blocks(et.size, bsh)
     for b in range(nb):
         lo, hi = b << bsh, min((b + 1) << bsh, et.size)
         assert bt[b] == et[lo:hi].min()
         assert lo <= hb[2 * b + Q.ARG] < hi and et[hb[2 * b + Q.ARG]] == bt[b]
-        k = hb[2 * b + Q.SLOT]
-        assert Q.slot_block(hh, k) == b and hh[2 * (k + Q.HOFF)] == bt[b]
+    if ssh:
+        sb0 = Q.queue_super_base(hh)
+        assert sb0 == Q.n_queue_blocks(hh) << ssh >= nb
+        assert np.all(bt[nb:sb0] == np.inf)  # padding blocks
+        for e in _elements(hh):
+            lo = (e - sb0) << ssh
+            assert bt[e] == bt[lo:lo + (1 << ssh)].min()
+            assert lo <= hb[2 * e + Q.ARG] < lo + (1 << ssh) and bt[hb[2 * e + Q.ARG]] == bt[e]
+    else:
+        assert Q.n_queue_blocks(hh) == nb
+    for e in _elements(hh):
+        k = hb[2 * e + Q.SLOT]
+        assert Q.slot_block(hh, k) == e and hh[2 * (k + Q.HOFF)] == bt[e]
         if k > 0:
             p = (k - 1) >> Q.HSH
-            assert hh[2 * (p + Q.HOFF)] <= bt[b]
+            assert hh[2 * (p + Q.HOFF)] <= bt[e]
 
 
-@pytest.mark.parametrize("bsh", [4, 5])
-@pytest.mark.parametrize("n", [1, 2, 15, 16, 17, 31, 32, 33, 257, 1000])
-def test_random_updates_keep_the_minimum(n, bsh):
+@pytest.mark.parametrize("ssh", [0, Q.SUPER_SHIFT])
+@pytest.mark.parametrize("bsh", [1, 4, 5])
+@pytest.mark.parametrize("n", [1, 2, 15, 16, 17, 31, 32, 33, 257, 1000, 5000])
+def test_random_updates_keep_the_minimum(n, bsh, ssh):
+    """With superblocks (ssh > 0) blocks of 2 give heaps of up to 79 superblocks (two levels
+    below the root) and padded last superblocks."""
     rng = np.random.default_rng(n)
     et = rng.exponential(size=n)
-    hh, hb, bt = Q.allocate(n, _zeros, bsh)
+    hh, hb, bt = Q.allocate(n, _zeros, bsh, ssh)
     Q.queue_build(et, hh, hb, bt)
     _check(et, hh, hb, bt)
     for step in range(3000):
@@ -55,15 +82,16 @@ def test_random_updates_keep_the_minimum(n, bsh):
     _check(et, hh, hb, bt)
 
 
-@pytest.mark.parametrize("bsh", [4, 5])
+@pytest.mark.parametrize("ssh", [0, Q.SUPER_SHIFT])
+@pytest.mark.parametrize("bsh", [1, 4, 5])
 @pytest.mark.parametrize("n", [1, 17, 1000])
-def test_lowering_an_event_equals_the_whole_update(n, bsh):
+def test_lowering_an_event_equals_the_whole_update(n, bsh, ssh):
     """queue_lower (the deferred crossings' decrease-only update) leaves the queue exactly as
     queue_update would, for decreases to any time (an equal one, one below the block's minimum
     or the global one) interleaved with the loop's pop-and-reschedule."""
     rng = np.random.default_rng(n + bsh)
     et = rng.exponential(size=n)
-    hh, hb, bt = Q.allocate(n, _zeros, bsh)
+    hh, hb, bt = Q.allocate(n, _zeros, bsh, ssh)
     Q.queue_build(et, hh, hb, bt)
     ref = [a.copy() for a in (et, hh, hb, bt)]
     for step in range(3000):
@@ -81,16 +109,17 @@ def test_lowering_an_event_equals_the_whole_update(n, bsh):
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.sampled_from([1, 4]),
+@given(st.sampled_from([(1, 0), (4, 0), (1, Q.SUPER_SHIFT)]),
        st.lists(st.tuples(st.integers(0, 99), st.floats(0, 3, allow_nan=False),
                           st.integers(0, 99), st.floats(0, 3, allow_nan=False)), max_size=60))
-def test_two_pending_changes_in_one_block(bsh, ops):
+def test_two_pending_changes_in_one_block(shifts, ops):
     """Two particles change before either is updated (the loop's piston event may be lowered
     while a disk of its block is re-queued): after both updates the queue is exact. Blocks of 2
-    give a heap of 50 blocks (two levels below the root), blocks of 16 one of 7."""
+    give a heap of 50 blocks (two levels below the root), blocks of 16 one of 7; superblocks of
+    32 blocks of 2, two superblocks."""
     n = 100
     et = np.linspace(1.0, 2.0, n)
-    hh, hb, bt = Q.allocate(n, _zeros, bsh)
+    hh, hb, bt = Q.allocate(n, _zeros, *shifts)
     Q.queue_build(et, hh, hb, bt)
     for i, ti, j, tj in ops:
         et[i] = ti
@@ -100,45 +129,55 @@ def test_two_pending_changes_in_one_block(bsh, ops):
         _check(et, hh, hb, bt)
 
 
-def test_runner_up_is_the_second_block_minimum():
+def _element_of(a, hh):
+    """The heap element (block or superblock) that particle a belongs to."""
+    b = a >> Q.queue_block_shift(hh)
+    ssh = Q.queue_super_shift(hh)
+    return Q.queue_super_base(hh) + (b >> ssh) if ssh else b
+
+
+@pytest.mark.parametrize("bsh, ssh", [(4, 0), (1, Q.SUPER_SHIFT)])
+def test_runner_up_is_the_second_block_minimum(bsh, ssh):
     rng = np.random.default_rng(5)
     n = 500
     et = rng.exponential(size=n)
-    hh, hb, bt = Q.allocate(n, _zeros)
+    hh, hb, bt = Q.allocate(n, _zeros, bsh, ssh)
     Q.queue_build(et, hh, hb, bt)
     for step in range(200):
         top, t = Q.queue_top(hh, hb)
-        b_top = top >> Q.queue_block_shift(hh)
-        others = [b for b in range(Q.n_queue_blocks(hb)) if b != b_top]
-        b2 = min(others, key=lambda b: (bt[b], hb[2 * b + Q.SLOT]))
+        e_top = _element_of(top, hh)
+        others = [e for e in _elements(hh) if e != e_top]
+        e2 = min(others, key=lambda e: (bt[e], hb[2 * e + Q.SLOT]))
         r = Q.queue_runner_up(hh, hb)
-        b_r = r >> Q.queue_block_shift(hh)
-        assert b_r != b_top and hb[2 * b_r + Q.ARG] == r and bt[b_r] == bt[b2]
+        e_r = _element_of(r, hh)
+        assert e_r != e_top and _particle(e_r, hh, hb) == r and bt[e_r] == bt[e2]
         et[top] = t + rng.exponential()
         Q.queue_update(top, et, hh, hb, bt)
 
 
+@pytest.mark.parametrize("ssh", [0, Q.SUPER_SHIFT])
 @pytest.mark.parametrize("n", [16 * 1, 16 * 3, 16 * 17, 16 * 33, 16 * 160, 4000])
-def test_next_two_are_the_second_and_third_block_minima(n):
+def test_next_two_are_the_second_and_third_block_minima(n, ssh):
     """queue_next_two (the look-ahead's guesses for the next two events) names the particles of
     the blocks with the second- and third-earliest minima: in a heap the third is a child of the
     root or of the second. Distinct random times, heaps of 1 to 250 blocks (incomplete last
     levels: the child ranges must stop at the heap's end), the queue updated as in the loop."""
     rng = np.random.default_rng(n)
     et = rng.exponential(size=n)
-    hh, hb, bt = Q.allocate(n, _zeros)
+    # with superblocks: blocks of 2, so that the same sizes give 1 to 63 superblocks
+    hh, hb, bt = Q.allocate(n, _zeros, 1 if ssh else None, ssh)
     Q.queue_build(et, hh, hb, bt)
-    bsh = Q.queue_block_shift(hh)
+    els = np.array(_elements(hh))
     for step in range(300):
         top, t = Q.queue_top(hh, hb)
-        order = np.argsort(bt, kind="stable")
-        assert order[0] == top >> bsh
+        order = els[np.argsort(bt[els], kind="stable")]
+        assert order[0] == _element_of(top, hh)
         r1, r2 = Q.queue_next_two(hh, hb)
         if order.size >= 3:
-            assert (r1, r2) == (hb[2 * order[1] + Q.ARG], hb[2 * order[2] + Q.ARG])
+            assert (r1, r2) == (_particle(order[1], hh, hb), _particle(order[2], hh, hb))
         elif order.size == 2:
-            assert r1 == hb[2 * order[1] + Q.ARG]
-        else:  # a single block: the root's particle
+            assert r1 == _particle(order[1], hh, hb)
+        else:  # a single element: the root's particle
             assert r1 == r2 == top
         et[top] = t + rng.exponential()
         Q.queue_update(top, et, hh, hb, bt)
@@ -297,6 +336,35 @@ def test_lookahead_prefetch_leaves_the_trajectory_unchanged():
     assert len(K.run_block_lookahead.signatures) == 1
     for a, b in zip(out[0], out[1]):
         assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("bsh", [1, 4])
+def test_superblock_queue_leaves_the_trajectory_unchanged(monkeypatch, bsh):
+    """The queue with superblocks (above queue.SUPER_N particles) forced on for a small scene
+    with a moving piston, in both loops: the same events as the two-level queue, hence
+    bit-identical disks and counters. Simultaneous events may come in another order (ties
+    between blocks are broken by the heap's order, which is not the same in the two), and that
+    changes the running energy sums in S in their last bits."""
+    from md_loop import run_loop
+    from piston_cli.md import kernel as K
+
+    scene = dict(N1=120, N2=80, alpha=0.9, M=20.0, Lx=40.0, Ly=20.0, T1=1.0, T2=0.5,
+                 t_end=200.0, seed=4, record={"per_decade": 5})
+
+    def state(eng):
+        return (eng.D.view(np.int64).copy(), eng.S.copy(), eng.I.copy())
+
+    ref = state(run_loop(scene, 0))
+    monkeypatch.setattr(Q, "SUPER_N", 0)
+    monkeypatch.setattr(Q, "block_shift", lambda n: bsh)
+    for flag in (0, 1):
+        eng = run_loop(scene, flag)
+        assert Q.queue_super_shift(eng.hh) == Q.SUPER_SHIFT
+        assert Q.n_queue_blocks(eng.hh) == (4 if bsh == 1 else 1)
+        D, S, I = state(eng)
+        assert np.array_equal(D, ref[0]) and np.array_equal(I, ref[2])
+        assert np.allclose(S, ref[1], rtol=1e-14, atol=0.0)
+    assert ref[2][K.I_COLL] > 1000 and ref[2][K.I_PCOLL] > 10
 
 
 def test_deferred_crossing_goes_to_the_first_tick_within_its_tolerance():

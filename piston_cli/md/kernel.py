@@ -12,7 +12,8 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
   ``GF`` of G. Positions are stored at the disk's local time ``D[i * ND + TL]`` and advanced
   lazily.
 * One event per particle (index N is the piston), in a two-level queue keyed on the event time
-  ``et`` (queue.py: blocks of consecutive particles, an 8-ary heap over the blocks' minima): a
+  ``et`` (queue.py: blocks of consecutive particles, an 8-ary heap over the blocks' minima; above
+  queue.SUPER_N particles a third level, superblocks of 32 blocks, between them): a
   particle's event is updated in place, there are no stale queue entries. An event
   with a partner stores the partner's collision counter; if the counter changed by the time the
   event is reached the event is stale and the particle is simply re-predicted.
@@ -108,7 +109,7 @@ def _specialised(pyfunc, name, **constants):
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
     "intrinsics.py": "1f951349a6fe9ba4",
-    "queue.py": "2e99d783a39f42b2",
+    "queue.py": "69f183022dd20ce6",
     "rules.py": "8a89ebd7098d954f",
     "simd.py": "72beee2b03aecb21",
 }
@@ -1245,17 +1246,17 @@ def _prefetch_first_disks(i, c, D, G, head, Q):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _prefetch_next_event(nt, N, D, G, EI, et, hh, head, Q):
+def _prefetch_next_event(nt, N, D, G, EI, et, hh, bt, head, Q):
     """The look-ahead's last stage for the event of particle nt: the first disks of the cells it
     will read, its partner's cell heads (not for an event known to be stale) and its queue
-    block."""
+    block (with its superblock's block minima)."""
     if nt < N:
         _prefetch_first_disks(nt, _event_cell(nt, G, EI, Q), D, G, head, Q)
         if EI[ux(nt * NG + ETYPE)] == EV_DISK:
             pj = EI[ux(nt * NG + EPART)]
             if D[ux(pj * ND + CNT)] == EI[ux(nt * NG + ECNT)]:
                 _prefetch_heads(pj, G[ux(pj * NG + CELL)], G, head, Q)
-        queue_prefetch_block(nt, et, hh)
+        queue_prefetch_block(nt, et, hh, bt)
 
 
 # ============================================================================ the block loop
@@ -1416,7 +1417,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         # when the guess is one of this event's disks (the partner's own event, which the
         # collision voids); the stage runs after the updates if the queue names another event.
         if lookahead and guess >= 0 and guess != p1 and guess != p2:
-            _prefetch_next_event(guess, N, D, G, EI, et, hh, head, Q)
+            _prefetch_next_event(guess, N, D, G, EI, et, hh, bt, head, Q)
         for k in range(2):
             idx = p1 if k == 0 else p2
             if idx < 0:
@@ -1455,7 +1456,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                     prefetch(G, pj * NG)
                 _prefetch_heads(r1, _event_cell(r1, G, EI, Q), G, head, Q)
             if nt != guess or nt == p1 or nt == p2:
-                _prefetch_next_event(nt, N, D, G, EI, et, hh, head, Q)
+                _prefetch_next_event(nt, N, D, G, EI, et, hh, bt, head, Q)
             guess = r1  # the next event's last stage comes before its queue updates
         I[I_EVENTS] += 1
         n_done += 1

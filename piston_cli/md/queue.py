@@ -1,21 +1,26 @@
 """The event queue of the MD: the particle with the earliest event, under arbitrary updates.
 
 Every particle k = 0..N (N is the piston) owns one event at time ``et[k]``. The queue is two
-levels deep:
+levels deep, three above SUPER_N particles:
 
 * the particles are split into blocks of ``B = 2**bsh`` consecutive indices (bsh from
   :func:`block_shift`, stored in ``hh[0]``); each block keeps its earliest time ``bt[b]`` and the
   particle that has it ``hb[2 b + ARG]``;
-* an indexed 8-ary min-heap orders the blocks by ``bt`` (``hh``: (time, block) pairs
-  interleaved in one float array, ``hb[2 b + SLOT]`` the slot of block b).
+* above SUPER_N particles the blocks are grouped in superblocks of 32 consecutive blocks
+  (:func:`super_shift`), each keeping its earliest block minimum and that block, in the same
+  arrays after the blocks (:func:`allocate`);
+* an indexed 8-ary min-heap orders the blocks (the superblocks, when there are) by their
+  minima (``hh``: (time, element) pairs interleaved in one float array, ``hb[2 e + SLOT]`` the
+  slot of element e).
 
 Why: the disks are renumbered in cell order at every sync point, so a block is a compact patch
 of space and a collision touches one or two blocks; only a change of a block's minimum reaches
-the heap, which is N / B long (for N = 1e6 it fits in the L2 cache instead of costing a DRAM miss
-per level: the sift-downs of a heap over all particles took ~36 % of the event loop there). An
-update of a particle that is not its block's minimum and stays above it costs two compares; the
-particle that was the minimum (always the case for the event just processed) rescans its block,
-B contiguous doubles.
+the heap, which is N / B long. An update of a particle that is not its block's minimum and
+stays above it costs two compares; the particle that was the minimum (always the case for the
+event just processed) rescans its block, B contiguous doubles. At N = 1e6 the heap over the
+31,250 blocks (500 KB) no longer stays cached while the disks' rows stream through the L2, and
+the sift-down after every event cost ~150 ns (fourteenth round): the superblocks' heap has 977
+slots, and the event's superblock rescan reads 4 lines requested an event early.
 
 Slot k of the heap (root 0, children 8k+1..8k+8) has its key at hh[2 (k + HOFF)] and its block
 at hh[2 (k + HOFF) + 1], an int64 stored in the float array by its bits (intrinsics.float_bits,
@@ -55,9 +60,13 @@ HOFF = 3
 HSH = 3
 HAR = 1 << HSH
 SLOT, ARG = 0, 1
-#: hh[BSH_AT] holds the block shift, by its bits as the blocks are (hh[0:2 HOFF] are not heap
-#: slots)
-BSH_AT = 0
+#: the header, hh[0:2 HOFF] (not heap slots), holds integers by their bits as the heap's blocks
+#: are: the block shift, the superblock shift (0: no superblocks), the element number of
+#: superblock 0 and the number of heap slots
+BSH_AT, SSH_AT, SB0_AT, NH_AT = 0, 1, 2, 3
+#: above this many particles the heap orders superblocks of 2**SUPER_SHIFT blocks
+SUPER_N = 1 << 18
+SUPER_SHIFT = 5  # the superblock rescan is intrinsics.first_min32: 32 blocks
 
 
 def block_shift(n: int) -> int:
@@ -71,24 +80,73 @@ def block_shift(n: int) -> int:
     return 4 if n <= (1 << 18) else 5
 
 
+def super_shift(n: int) -> int:
+    """log2 of the superblock length (in blocks) for n particles: none (0) up to SUPER_N
+    particles, 32 blocks above.
+
+    Why (fourteenth round, a cycle counter around the loop's parts at N = 1e6): the event just
+    processed always moves its block's minimum later, and the heap over 31,250 blocks then sifts
+    it down ~5 levels, each two lines that the rows streaming through the L2 have evicted: 148
+    ns per event there against 13-21 ns at N = 1e4, a third of the cost per collision. Over
+    superblocks the heap has 977 slots (16 KB, it stays cached), and the superblock's 32 block
+    minima that the event rescans are 4 contiguous lines, requested an event early like its
+    block (queue_prefetch_block)."""
+    return SUPER_SHIFT if n > SUPER_N else 0
+
+
 def n_blocks(n: int, bsh: int) -> int:
     """Blocks of 2**bsh for n particles."""
     return (n + (1 << bsh) - 1) >> bsh
 
 
-def allocate(n: int, aligned_zeros, bsh: int | None = None):
+def allocate(n: int, aligned_zeros, bsh: int | None = None, ssh: int | None = None):
     """(hh, hb, bt) for a queue of n particles; ``aligned_zeros(size)`` returns a 64-byte-aligned
-    float array; bsh: the block shift (default :func:`block_shift`)."""
+    float array; bsh: the block shift (default :func:`block_shift`); ssh: the superblock shift
+    (default :func:`super_shift`).
+
+    Elements 0..nb-1 of bt and hb are the blocks. With superblocks (ssh > 0) the blocks are
+    padded to a whole number of superblocks (padding blocks hold no particle: time inf), and
+    element sb0 + s (sb0 the padded number of blocks) is superblock s: bt its earliest time,
+    hb[2 e + ARG] the block that has it, hb[2 e + SLOT] its heap slot. The heap holds blocks
+    without superblocks and superblocks with them."""
     bsh = block_shift(n) if bsh is None else bsh
+    ssh = super_shift(n) if ssh is None else ssh
     nb = n_blocks(n, bsh)
-    hh = aligned_zeros(2 * (nb + HOFF) + 8)
-    hh.view(np.int64)[BSH_AT] = bsh
-    return hh, np.zeros(2 * nb, np.int64), np.full(nb, np.inf)
+    if ssh not in (0, SUPER_SHIFT):
+        raise ValueError(f"superblock shift {ssh}: 0 or {SUPER_SHIFT}")
+    if ssh > 0:
+        nbp = n_blocks(nb, ssh) << ssh
+        nh = nbp >> ssh
+        ne = nbp + nh
+    else:
+        nbp = nb
+        nh = nb
+        ne = nb
+    hh = aligned_zeros(2 * (nh + HOFF) + 8)
+    head = hh.view(np.int64)
+    head[BSH_AT] = bsh
+    head[SSH_AT] = ssh
+    head[SB0_AT] = nbp
+    head[NH_AT] = nh
+    # aligned: a superblock's 32 minima are 4 whole lines
+    bt = aligned_zeros(ne)
+    bt[:] = np.inf
+    return hh, np.zeros(2 * ne, np.int64), bt
 
 
-def n_queue_blocks(hb) -> int:
-    """The number of blocks of a queue."""
-    return hb.shape[0] >> 1
+def n_queue_blocks(hh) -> int:
+    """The number of heap slots of a queue (its blocks, or superblocks when it has them)."""
+    return int(hh.view(np.int64)[NH_AT])
+
+
+def queue_super_shift(hh) -> int:
+    """The superblock shift of a queue (0: none)."""
+    return int(hh.view(np.int64)[SSH_AT])
+
+
+def queue_super_base(hh) -> int:
+    """The element number of superblock 0 (the padded number of blocks)."""
+    return int(hh.view(np.int64)[SB0_AT])
 
 
 def queue_block_shift(hh) -> int:
@@ -160,7 +218,7 @@ def _heap_key_changed(b, hh, hb, bt):
     if k > 0 and hh[ux(2 * (((k - 1) >> HSH) + HOFF))] > t:
         _sift_up(k, t, b, hh, hb)
     else:
-        _sift_down(k, t, b, hb.shape[0] >> 1, hh, hb)
+        _sift_down(k, t, b, int_bits(hh[NH_AT]), hh, hb)
 
 
 # ------------------------------------------------------------------ blocks
@@ -189,6 +247,45 @@ def _block_scan(b, bsh, et, hb, bt):
 
 
 @njit(**_OPTS, inline="always")
+def _block_lowered(b, t, hh, hb, bt):
+    """Block b's minimum was lowered to t (bt[b] == t): restore the levels above it."""
+    ssh = int_bits(hh[SSH_AT])
+    if ssh == 0:
+        _sift_up(hb[ux(2 * b + SLOT)], t, b, hh, hb)
+    else:
+        e = int_bits(hh[SB0_AT]) + (b >> ssh)
+        if t < bt[ux(e)]:
+            bt[ux(e)] = t
+            hb[ux(2 * e + ARG)] = b
+            _sift_up(hb[ux(2 * e + SLOT)], t, e, hh, hb)
+
+
+@njit(**_OPTS, inline="always")
+def _block_changed(b, hh, hb, bt):
+    """Block b's minimum changed, in either direction: restore the levels above it."""
+    ssh = int_bits(hh[SSH_AT])
+    if ssh == 0:
+        _heap_key_changed(b, hh, hb, bt)
+    else:
+        e = int_bits(hh[SB0_AT]) + (b >> ssh)
+        t = bt[ux(b)]
+        if t < bt[ux(e)]:
+            bt[ux(e)] = t
+            hb[ux(2 * e + ARG)] = b
+            _sift_up(hb[ux(2 * e + SLOT)], t, e, hh, hb)
+        elif hb[ux(2 * e + ARG)] == b:
+            # the superblock's minimum moved: rescan its 32 block minima (either direction,
+            # as for a block)
+            t0 = bt[ux(e)]
+            lo = (b >> ssh) << ssh
+            q, m = first_min32(bt, ux(lo))
+            bt[ux(e)] = m
+            hb[ux(2 * e + ARG)] = lo + q
+            if m != t0:
+                _heap_key_changed(e, hh, hb, bt)
+
+
+@njit(**_OPTS, inline="always")
 def queue_update(idx, et, hh, hb, bt):
     """Restore the queue after et[idx] changed (either direction)."""
     bsh = int_bits(hh[BSH_AT])
@@ -197,7 +294,7 @@ def queue_update(idx, et, hh, hb, bt):
     if t < bt[ux(b)]:
         bt[ux(b)] = t
         hb[ux(2 * b + ARG)] = idx
-        _sift_up(hb[ux(2 * b + SLOT)], t, b, hh, hb)
+        _block_lowered(b, t, hh, hb, bt)
     elif hb[ux(2 * b + ARG)] == idx:
         # the minimum's particle moved later: rescan. The new minimum is usually later too,
         # but can be earlier if another particle of the block changed and is not re-queued yet
@@ -205,7 +302,7 @@ def queue_update(idx, et, hh, hb, bt):
         t0 = bt[ux(b)]
         _block_scan(b, bsh, et, hb, bt)
         if bt[ux(b)] != t0:
-            _heap_key_changed(b, hh, hb, bt)
+            _block_changed(b, hh, hb, bt)
 
 
 @njit(**_OPTS, inline="always")
@@ -220,25 +317,40 @@ def queue_lower(idx, et, hh, hb, bt):
     if t < bt[ux(b)]:
         bt[ux(b)] = t
         hb[ux(2 * b + ARG)] = idx
-        _sift_up(hb[ux(2 * b + SLOT)], t, b, hh, hb)
+        _block_lowered(b, t, hh, hb, bt)
 
 
 @njit(**_OPTS, inline="always")
-def queue_prefetch_block(idx, et, hh):
-    """Request the cache lines of particle idx's block of ``et`` (the event loop knows the next
-    event's particle one event early; at N = 1e6 its block's rescan would otherwise start with a
-    DRAM miss)."""
+def queue_prefetch_block(idx, et, hh, bt):
+    """Request the cache lines of particle idx's block of ``et`` and of its superblock's block
+    minima (the event loop knows the next event's particle one event early; at N = 1e6 their
+    rescans would otherwise start with a DRAM miss)."""
     bsh = int_bits(hh[BSH_AT])
-    lo = (idx >> bsh) << bsh
+    b = idx >> bsh
+    lo = b << bsh
     last = et.shape[0] - 1
     for k in range(0, 1 << bsh, 8):
         prefetch(et, min(lo + k, last))
+    ssh = int_bits(hh[SSH_AT])
+    if ssh > 0:
+        lo = (b >> ssh) << ssh
+        for k in range(0, 1 << ssh, 8):
+            prefetch(bt, lo + k)
 
 
 @njit(**_OPTS, inline="always")
 def queue_top(hh, hb):
     """(particle, time) of the earliest event."""
-    return hb[ux(2 * int_bits(hh[2 * HOFF + 1]) + ARG)], hh[2 * HOFF]
+    return _element_particle(int_bits(hh[2 * HOFF + 1]), hh, hb), hh[2 * HOFF]
+
+
+@njit(**_OPTS, inline="always")
+def _element_particle(e, hh, hb):
+    """The particle with the earliest event of heap element e (a block, or a superblock)."""
+    a = hb[ux(2 * e + ARG)]
+    if int_bits(hh[SSH_AT]) > 0:
+        a = hb[ux(2 * a + ARG)]
+    return a
 
 
 @njit(**_OPTS, inline="always")
@@ -257,8 +369,8 @@ def queue_runner_up(hh, hb):
     """The particle with the earliest event of the runner-up block (the root's earliest child):
     most often the event after the current one, so the loop can request its rows early.
     Returns the root block's particle when there is a single block."""
-    m = _earliest_slot(1, min(HAR + 1, hb.shape[0] >> 1), 0, INF, hh)[0]
-    return hb[ux(2 * int_bits(hh[ux(2 * (m + HOFF) + 1)]) + ARG)]
+    m = _earliest_slot(1, min(HAR + 1, int_bits(hh[NH_AT])), 0, INF, hh)[0]
+    return _element_particle(int_bits(hh[ux(2 * (m + HOFF) + 1)]), hh, hb)
 
 
 @njit(**_OPTS, inline="always")
@@ -268,7 +380,7 @@ def queue_next_two(hh, hb):
     heap the third is a child of the root or of the second). At large N, where the top block
     holds only the earliest event, these are the next two events' particles. Used only to
     request rows early; returns the root's particle where a level is missing."""
-    n = hb.shape[0] >> 1
+    n = int_bits(hh[NH_AT])
     m1 = 0
     t1 = INF
     m2 = 0
@@ -285,20 +397,38 @@ def queue_next_two(hh, hb):
             t2 = tc
     c0 = (m1 << HSH) + 1
     m2 = _earliest_slot(c0, min(c0 + HAR, n), m2, t2, hh)[0]
-    return (hb[ux(2 * int_bits(hh[ux(2 * (m1 + HOFF) + 1)]) + ARG)],
-            hb[ux(2 * int_bits(hh[ux(2 * (m2 + HOFF) + 1)]) + ARG)])
+    return (_element_particle(int_bits(hh[ux(2 * (m1 + HOFF) + 1)]), hh, hb),
+            _element_particle(int_bits(hh[ux(2 * (m2 + HOFF) + 1)]), hh, hb))
 
 
 @njit(**_OPTS)
 def queue_build(et, hh, hb, bt):
     """Build the queue from et (all particles)."""
-    nb = hb.shape[0] >> 1
+    n = et.shape[0]
     bsh = int_bits(hh[BSH_AT])
+    ssh = int_bits(hh[SSH_AT])
+    nh = int_bits(hh[NH_AT])
+    nb = (n + (1 << bsh) - 1) >> bsh
     for b in range(nb):
         _block_scan(b, bsh, et, hb, bt)
-        hh[ux(2 * (b + HOFF))] = bt[ux(b)]
-        hh[ux(2 * (b + HOFF) + 1)] = float_bits(b)
-        hb[ux(2 * b + SLOT)] = b
-    for k in range((nb - 2) >> HSH, -1, -1):
+        if ssh == 0:
+            hh[ux(2 * (b + HOFF))] = bt[ux(b)]
+            hh[ux(2 * (b + HOFF) + 1)] = float_bits(b)
+            hb[ux(2 * b + SLOT)] = b
+    if ssh > 0:
+        sb0 = int_bits(hh[SB0_AT])
+        for b in range(nb, sb0):  # padding: no particle, never a minimum below inf
+            bt[ux(b)] = INF
+            hb[ux(2 * b + ARG)] = n - 1
+        for k in range(nh):
+            e = sb0 + k
+            lo = k << ssh
+            q, m = first_min32(bt, ux(lo))
+            bt[ux(e)] = m
+            hb[ux(2 * e + ARG)] = lo + q
+            hh[ux(2 * (k + HOFF))] = m
+            hh[ux(2 * (k + HOFF) + 1)] = float_bits(e)
+            hb[ux(2 * e + SLOT)] = k
+    for k in range((nh - 2) >> HSH, -1, -1):
         pk = 2 * (k + HOFF)
-        _sift_down(k, hh[ux(pk)], int_bits(hh[ux(pk + 1)]), nb, hh, hb)
+        _sift_down(k, hh[ux(pk)], int_bits(hh[ux(pk + 1)]), nh, hh, hb)

@@ -181,9 +181,11 @@ ST_BUDGET, ST_BUFFER, ST_SNAPSHOT, ST_SYNC, ST_END = 0, 1, 2, 3, 4
 ST_WALL_DISTANCE, ST_TEMPERATURE_RATIO, ST_MAX_EVENTS, ST_STALL = 5, 6, 7, 8
 
 #: above this many disks the engine sets Q[Q_LOOKAHEAD]: the loop's pipeline of prefetches
-#: pays where the rows no longer fit in the caches (paired runs, dense gas: N = 1e6 +9-10 %,
-#: 1e5 +7-12 %, 7e4 -0.5 %, 5e4 -2 %, 3e4 -6 %)
-LOOKAHEAD_N = 75_000
+#: pays where the rows no longer fit in the caches. Fourteenth round, AMD EPYC host (1 MiB L2 per
+#: core; dense gas, the two loops alternating in one process): N = 1e4 -10-15 %, 1.5e4 +0-6 %,
+#: 2e4 -4 to +36 %, 2.5e4 +33-59 %, 3e4 +10-51 %, 5e4 +40-100 %, 7e4 +52-112 %. (It was
+#: 75,000 from the fifth round, on an Intel host with 2 MiB of L2: 7e4 -0.5 %, 3e4 -6 %.)
+LOOKAHEAD_N = 20_000
 #: the temperature-ratio stop is checked every this many events (and at every sample)
 TRATIO_CHECK_EVENTS = 1024
 

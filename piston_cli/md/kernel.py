@@ -110,7 +110,7 @@ def _specialised(pyfunc, name, **constants):
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
     "intrinsics.py": "1f951349a6fe9ba4",
-    "queue.py": "69f183022dd20ce6",
+    "queue.py": "89151bd6ed65169b",
     "rules.py": "8a89ebd7098d954f",
     "simd.py": "72beee2b03aecb21",
 }

@@ -22,8 +22,8 @@ event just processed) rescans its block, B contiguous doubles. At N = 1e6 the he
 the sift-down after every event cost ~150 ns (fourteenth round): the superblocks' heap has 977
 slots, and the event's superblock rescan reads 4 lines requested an event early.
 
-Slot k of the heap (root 0, children 8k+1..8k+8) has its key at hh[2 (k + HOFF)] and its block
-at hh[2 (k + HOFF) + 1], an int64 stored in the float array by its bits (intrinsics.float_bits,
+Slot k of the heap (root 0, children 8k+1..8k+8) has its key at hh[2 (k + HOFF)] and its element
+(block or superblock) at hh[2 (k + HOFF) + 1], an int64 stored in the float array by its bits (intrinsics.float_bits,
 read back with int_bits: a move, where a float -> int conversion sat on the path of every heap
 write); with HOFF = 3 the eight children of a slot fill two adjacent 64-byte-aligned lines (the
 engine aligns hh). hb is one flat int64 array (block b at 2 b, 2 b + 1: a shift where a 2-d

@@ -341,10 +341,12 @@ def test_lookahead_prefetch_leaves_the_trajectory_unchanged():
 @pytest.mark.parametrize("bsh", [1, 4])
 def test_superblock_queue_leaves_the_trajectory_unchanged(monkeypatch, bsh):
     """The queue with superblocks (above queue.SUPER_N particles) forced on for a small scene
-    with a moving piston, in both loops: the same events as the two-level queue, hence
-    bit-identical disks and counters. Simultaneous events may come in another order (ties
-    between blocks are broken by the heap's order, which is not the same in the two), and that
-    changes the running energy sums in S in their last bits."""
+    with a moving piston, in both loops: the same events as the two-level queue, hence (in this
+    scene) bit-identical disks and counters. Simultaneous events may come in another order (ties
+    between blocks are broken by the heap's order, which is not the same in the two): that
+    changes the running energy sums in S in their last bits (1e-13 relative seen in a scene of
+    5,000 disks), and in other scenes it can swap two disks in a cell list (the link column of
+    D; seen at 262,144 disks, positions and velocities equal)."""
     from md_loop import run_loop
     from piston_cli.md import kernel as K
 
@@ -363,7 +365,7 @@ def test_superblock_queue_leaves_the_trajectory_unchanged(monkeypatch, bsh):
         assert Q.n_queue_blocks(eng.hh) == (4 if bsh == 1 else 1)
         D, S, I = state(eng)
         assert np.array_equal(D, ref[0]) and np.array_equal(I, ref[2])
-        assert np.allclose(S, ref[1], rtol=1e-14, atol=0.0)
+        assert np.allclose(S, ref[1], rtol=1e-12, atol=0.0)
     assert ref[2][K.I_COLL] > 1000 and ref[2][K.I_PCOLL] > 10
 
 

@@ -65,10 +65,10 @@ import types
 import numpy as np
 from numba import njit
 
-from piston_cli.md.intrinsics import int_bits, prefetch, stack_i64, ux
-from piston_cli.md.queue import ARG as Q_ARG, BSH_AT
+from piston_cli.md.intrinsics import prefetch, stack_i64, ux
 from piston_cli.md.queue import (queue_build, queue_lower, queue_next_two, queue_prefetch_block,
-                                 queue_runner_up, queue_top, queue_update)
+                                 queue_prefetch_record, queue_prefetch_rescan, queue_runner_up,
+                                 queue_top, queue_update)
 from piston_cli.md.rules import disk_disk, disk_disk_loss, disk_piston, gap_time, pair_time_below
 from piston_cli.md.simd import ROW_LAYOUT, pair_times4
 
@@ -110,7 +110,7 @@ def _specialised(pyfunc, name, **constants):
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
     "intrinsics.py": "1f951349a6fe9ba4",
-    "queue.py": "89151bd6ed65169b",
+    "queue.py": "1108aae5aa60e820",
     "rules.py": "8a89ebd7098d954f",
     "simd.py": "72beee2b03aecb21",
 }
@@ -1249,33 +1249,17 @@ def _prefetch_first_disks(i, c, D, G, head, Q):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _prefetch_partner_block(pj, et, hh, hb):
-    """The look-ahead's request for the queue block of the next event's partner pj (one stage
-    after its block record, see the tail): only if pj is its block's minimum, the one case in
-    which the partner's queue update rescans the block (0.21 per collision at N = 1e6, ~200 ns
-    each from DRAM). Requested for every partner, the 4 lines lost 4.5 %; this way N = 1e6 gained
-    7.2 / 8.7 % (fresh processes, 5 each; fourteenth round)."""
-    bsh = int_bits(hh[BSH_AT])
-    b = pj >> bsh
-    if hb[ux(2 * b + Q_ARG)] == pj:
-        lo = b << bsh
-        last = et.shape[0] - 1
-        for k in range(0, 1 << bsh, 8):
-            prefetch(et, min(lo + k, last))
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def _prefetch_next_event(nt, N, D, G, EI, et, hh, hb, bt, head, Q):
     """The look-ahead's last stage for the event of particle nt: the first disks of the cells it
     will read, its partner's cell heads and queue block (not for an event known to be stale;
-    _prefetch_partner_block) and its own queue block (with its superblock's block minima)."""
+    queue_prefetch_rescan) and its own queue block (with its superblock's block minima)."""
     if nt < N:
         _prefetch_first_disks(nt, _event_cell(nt, G, EI, Q), D, G, head, Q)
         if EI[ux(nt * NG + ETYPE)] == EV_DISK:
             pj = EI[ux(nt * NG + EPART)]
             if D[ux(pj * ND + CNT)] == EI[ux(nt * NG + ECNT)]:
                 _prefetch_heads(pj, G[ux(pj * NG + CELL)], G, head, Q)
-                _prefetch_partner_block(pj, et, hh, hb)
+                queue_prefetch_rescan(pj, et, hh, hb)
         queue_prefetch_block(nt, et, hh, bt)
 
 
@@ -1474,8 +1458,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                     pj = EI[ux(r1 * NG + EPART)]
                     prefetch(D, pj * ND)
                     prefetch(G, pj * NG)
-                    # its block record, which the next stage reads (_prefetch_partner_block)
-                    prefetch(hb, 2 * (pj >> int_bits(hh[BSH_AT])))
+                    queue_prefetch_record(pj, hh, hb)  # read by the next stage
                 _prefetch_heads(r1, _event_cell(r1, G, EI, Q), G, head, Q)
             if nt != guess or nt == p1 or nt == p2:
                 _prefetch_next_event(nt, N, D, G, EI, et, hh, hb, bt, head, Q)

@@ -22,9 +22,9 @@ event just processed) rescans its block, B contiguous doubles. At N = 1e6 the he
 the sift-down after every event cost ~150 ns (fourteenth round): the superblocks' heap has 977
 slots, and the event's superblock rescan reads 4 lines requested an event early.
 
-Slot k of the heap (root 0, children 8k+1..8k+8) has its key at hh[2 (k + HOFF)] and its element
-(block or superblock) at hh[2 (k + HOFF) + 1], an int64 stored in the float array by its bits (intrinsics.float_bits,
-read back with int_bits: a move, where a float -> int conversion sat on the path of every heap
+Slot k of the heap (root 0, children 8k+1..8k+8) has its key at hh[2 (k + HOFF)] and its
+element (block or superblock) at hh[2 (k + HOFF) + 1], an int64 stored in the float array by its
+bits (intrinsics.float_bits, read back with int_bits: a move, where a float -> int conversion sat on the path of every heap
 write); with HOFF = 3 the eight children of a slot fill two adjacent 64-byte-aligned lines (the
 engine aligns hh). hb is one flat int64 array (block b at 2 b, 2 b + 1: a shift where a 2-d
 index multiplied by a stride read from memory).
@@ -247,6 +247,14 @@ def _block_scan(b, bsh, et, hb, bt):
 
 
 @njit(**_OPTS, inline="always")
+def _super_lower(e, b, t, hh, hb, bt):
+    """Superblock e's minimum falls to t, block b's (t < bt[e])."""
+    bt[ux(e)] = t
+    hb[ux(2 * e + ARG)] = b
+    _sift_up(hb[ux(2 * e + SLOT)], t, e, hh, hb)
+
+
+@njit(**_OPTS, inline="always")
 def _block_lowered(b, t, hh, hb, bt):
     """Block b's minimum was lowered to t (bt[b] == t): restore the levels above it."""
     ssh = int_bits(hh[SSH_AT])
@@ -255,9 +263,7 @@ def _block_lowered(b, t, hh, hb, bt):
     else:
         e = int_bits(hh[SB0_AT]) + (b >> ssh)
         if t < bt[ux(e)]:
-            bt[ux(e)] = t
-            hb[ux(2 * e + ARG)] = b
-            _sift_up(hb[ux(2 * e + SLOT)], t, e, hh, hb)
+            _super_lower(e, b, t, hh, hb, bt)
 
 
 @njit(**_OPTS, inline="always")
@@ -270,9 +276,7 @@ def _block_changed(b, hh, hb, bt):
         e = int_bits(hh[SB0_AT]) + (b >> ssh)
         t = bt[ux(b)]
         if t < bt[ux(e)]:
-            bt[ux(e)] = t
-            hb[ux(2 * e + ARG)] = b
-            _sift_up(hb[ux(2 * e + SLOT)], t, e, hh, hb)
+            _super_lower(e, b, t, hh, hb, bt)
         elif hb[ux(2 * e + ARG)] == b:
             # the superblock's minimum moved: rescan its 32 block minima (either direction,
             # as for a block)
@@ -321,21 +325,46 @@ def queue_lower(idx, et, hh, hb, bt):
 
 
 @njit(**_OPTS, inline="always")
+def _prefetch_block_lines(b, bsh, et):
+    """Request the cache lines of block b of ``et``."""
+    lo = b << bsh
+    last = et.shape[0] - 1
+    for k in range(0, 1 << bsh, 8):
+        prefetch(et, min(lo + k, last))
+
+
+@njit(**_OPTS, inline="always")
 def queue_prefetch_block(idx, et, hh, bt):
     """Request the cache lines of particle idx's block of ``et`` and of its superblock's block
     minima (the event loop knows the next event's particle one event early; at N = 1e6 their
     rescans would otherwise start with a DRAM miss)."""
     bsh = int_bits(hh[BSH_AT])
     b = idx >> bsh
-    lo = b << bsh
-    last = et.shape[0] - 1
-    for k in range(0, 1 << bsh, 8):
-        prefetch(et, min(lo + k, last))
+    _prefetch_block_lines(b, bsh, et)
     ssh = int_bits(hh[SSH_AT])
     if ssh > 0:
         lo = (b >> ssh) << ssh
         for k in range(0, 1 << ssh, 8):
             prefetch(bt, lo + k)
+
+
+@njit(**_OPTS, inline="always")
+def queue_prefetch_record(idx, hh, hb):
+    """Request the line of particle idx's block record (hb), which queue_prefetch_rescan reads."""
+    prefetch(hb, 2 * (idx >> int_bits(hh[BSH_AT])))
+
+
+@njit(**_OPTS, inline="always")
+def queue_prefetch_rescan(idx, et, hh, hb):
+    """Request the cache lines of particle idx's block of ``et`` only if idx is its block's
+    minimum, the one case in which its update rescans the block (for the look-ahead's partner of
+    the next event: 0.21 rescans per collision at N = 1e6, ~200 ns each from DRAM; requested
+    for every partner, the 4 lines lost 4.5 %; this way +7.2 / +8.7 %, fourteenth round). Reads
+    the block record: request it one stage earlier (queue_prefetch_record)."""
+    bsh = int_bits(hh[BSH_AT])
+    b = idx >> bsh
+    if hb[ux(2 * b + ARG)] == idx:
+        _prefetch_block_lines(b, bsh, et)
 
 
 @njit(**_OPTS, inline="always")

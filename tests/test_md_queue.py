@@ -159,9 +159,10 @@ def test_runner_up_is_the_second_block_minimum(bsh, ssh):
 @pytest.mark.parametrize("n", [16 * 1, 16 * 3, 16 * 17, 16 * 33, 16 * 160, 4000])
 def test_next_two_are_the_second_and_third_block_minima(n, ssh):
     """queue_next_two (the look-ahead's guesses for the next two events) names the particles of
-    the blocks with the second- and third-earliest minima: in a heap the third is a child of the
-    root or of the second. Distinct random times, heaps of 1 to 250 blocks (incomplete last
-    levels: the child ranges must stop at the heap's end), the queue updated as in the loop."""
+    the blocks with the second- and third-earliest minima, queue_fourth that of the fourth: in a
+    heap the k-th is a child of the root or of the 2nd..(k-1)-th. Distinct random times, heaps
+    of 1 to 250 blocks (incomplete last levels: the child ranges must stop at the heap's end),
+    the queue updated as in the loop."""
     rng = np.random.default_rng(n)
     et = rng.exponential(size=n)
     # with superblocks: blocks of 2, so that the same sizes give 1 to 63 superblocks
@@ -173,12 +174,17 @@ def test_next_two_are_the_second_and_third_block_minima(n, ssh):
         order = els[np.argsort(bt[els], kind="stable")]
         assert order[0] == _element_of(top, hh)
         r1, r2 = Q.queue_next_two(hh, hb)
+        r3 = Q.queue_fourth(hh, hb)
+        if order.size >= 4:
+            assert r3 == _particle(order[3], hh, hb)
         if order.size >= 3:
             assert (r1, r2) == (_particle(order[1], hh, hb), _particle(order[2], hh, hb))
         elif order.size == 2:
             assert r1 == _particle(order[1], hh, hb)
         else:  # a single element: the root's particle
-            assert r1 == r2 == top
+            assert r1 == r2 == r3 == top
+        if order.size < 4:  # too few elements: some element's particle, never a wrong index
+            assert r3 in [_particle(e, hh, hb) for e in order]
         et[top] = t + rng.exponential()
         Q.queue_update(top, et, hh, hb, bt)
         j = int(rng.integers(n))

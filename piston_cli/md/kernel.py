@@ -66,7 +66,8 @@ import numpy as np
 from numba import njit
 
 from piston_cli.md.intrinsics import prefetch, stack_i64, ux
-from piston_cli.md.queue import (queue_build, queue_lower, queue_next_two, queue_prefetch_block,
+from piston_cli.md.queue import (queue_build, queue_fourth, queue_lower, queue_next_two,
+                                 queue_prefetch_block,
                                  queue_prefetch_record, queue_prefetch_rescan, queue_runner_up,
                                  queue_top, queue_update)
 from piston_cli.md.rules import disk_disk, disk_disk_loss, disk_piston, gap_time, pair_time_below
@@ -110,7 +111,7 @@ def _specialised(pyfunc, name, **constants):
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
     "intrinsics.py": "1f951349a6fe9ba4",
-    "queue.py": "1108aae5aa60e820",
+    "queue.py": "f6e7d78acb86ff3d",
     "rules.py": "8a89ebd7098d954f",
     "simd.py": "72beee2b03aecb21",
 }
@@ -1418,8 +1419,9 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         # look-ahead: the last stage of the pipeline (below) for the next event as guessed at the
         # end of the last one, issued before the queue updates, whose heap walks at N = 1e6 miss
         # the caches: its requests then overlap with them (+3.9 %, four processes each). Not
-        # when the guess is one of this event's disks (the partner's own event, which the
-        # collision voids); the stage runs after the updates if the queue names another event.
+        # when the guess is one of this event's disks (a mirror image, which the collision voids:
+        # rare, the guesses skip them); the stage runs after the updates if the queue names
+        # another event.
         if lookahead and guess >= 0 and guess != p1 and guess != p2:
             _prefetch_next_event(guess, N, D, G, EI, et, hh, hb, bt, head, Q)
         for k in range(2):
@@ -1443,7 +1445,8 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         # the heads of its partner's cells and its queue block (_prefetch_next_event: for the
         # second event, at the next event's tail before its queue updates, see there; here only
         # if that guess was not the event that came). The next three events are the
-        # queue's three earliest blocks (queue_next_two), and the queue changes little at the
+        # queue's three earliest blocks (queue_next_two; a void mirror image skipped, see
+        # below), and the queue changes little at the
         # top from one event to the next, so the guesses are mostly right; a wrong one costs a
         # wasted request, never a different result. The cells are those the event will read
         # (_event_cell: for a crossing, around the cell it crosses into, which its strip scan and
@@ -1451,6 +1454,21 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         if lookahead:
             nt = queue_top(hh, hb)[0]
             r1, r2 = queue_next_two(hh, hb)
+            # A collision's mirror image, the partner's own event (the same collision, at the
+            # same time), never comes: the collision re-predicts the partner. Where it is among
+            # the guesses, the events after it move up one stage and the fourth block fills the
+            # last (at N = 1e6 the next event's mirror comes second in 6.4 % of the events, the
+            # second's third in 5.9 %). Before, the event after a mirror ran without its second
+            # stage and the one after that without its third; the next event's guess was wrong
+            # in 6.5 % of the events, now in 0.13 %. N = 1e6 +4.8 / +4.9 % (four and five
+            # processes, the same state). A stale event's partner is skipped too: a wasted guess.
+            # (Skipping mirrors lost 4 % on the Intel host of the seventh round, before the
+            # superblocks.)
+            if nt < N and EI[ux(nt * NG + ETYPE)] == EV_DISK and EI[ux(nt * NG + EPART)] == r1:
+                r1 = r2
+                r2 = queue_fourth(hh, hb)
+            elif r1 < N and EI[ux(r1 * NG + ETYPE)] == EV_DISK and EI[ux(r1 * NG + EPART)] == r2:
+                r2 = queue_fourth(hh, hb)
             prefetch(D, max(min(r2, N - 1), 0) * ND)  # r2 = N is the piston: no D row
             prefetch(G, r2 * NG)
             if r1 < N:

@@ -430,6 +430,51 @@ def queue_next_two(hh, hb):
             _element_particle(int_bits(hh[ux(2 * (m2 + HOFF) + 1)]), hh, hb))
 
 
+@njit(**_OPTS, inline="always")
+def queue_fourth(hh, hb):
+    """The particle of the block (superblock) with the fourth-earliest minimum: the look-ahead's
+    guess when one of the three earliest events is void (kernel.py, a collision's mirror image).
+    In a heap the k-th earliest is a child of the root or of one of the 2nd..(k-1)-th: here the
+    root's three earliest children a1 < a2 < a3 and a1's two earliest b1 < b2 decide the third
+    (a2 or b1), and the fourth is the earliest of the two left and the third's children. Used
+    only to request rows early (a tie may name either of the tied elements); the root's
+    particle where the heap is too small."""
+    n = int_bits(hh[NH_AT])
+    a1 = 0
+    t1 = INF
+    a2 = 0
+    t2 = INF
+    a3 = 0
+    t3 = INF
+    for c in range(1, min(HAR + 1, n)):
+        tc = hh[ux(2 * (c + HOFF))]
+        if tc < t1:
+            a3, t3, a2, t2, a1, t1 = a2, t2, a1, t1, c, tc
+        elif tc < t2:
+            a3, t3, a2, t2 = a2, t2, c, tc
+        elif tc < t3:
+            a3, t3 = c, tc
+    b1 = 0
+    u1 = INF
+    b2 = 0
+    u2 = INF
+    c0 = (a1 << HSH) + 1
+    for c in range(c0, min(c0 + HAR, n)):
+        tc = hh[ux(2 * (c + HOFF))]
+        if tc < u1:
+            b2, u2, b1, u1 = b1, u1, c, tc
+        elif tc < u2:
+            b2, u2 = c, tc
+    if t2 <= u1:  # the third is a2 (none if a2 is 0: the range below is then empty)
+        m, tm = (a3, t3) if t3 <= u1 else (b1, u1)
+        lo = (a2 << HSH) + 1 if a2 > 0 else n
+    else:  # the third is b1
+        m, tm = (a2, t2) if t2 <= u2 else (b2, u2)
+        lo = (b1 << HSH) + 1
+    m = _earliest_slot(lo, min(lo + HAR, n), m, tm, hh)[0]
+    return _element_particle(int_bits(hh[ux(2 * (m + HOFF) + 1)]), hh, hb)
+
+
 @njit(**_OPTS)
 def queue_build(et, hh, hb, bt):
     """Build the queue from et (all particles)."""

@@ -179,19 +179,54 @@ def steady_rate(cfg, repeat=1):
     return best
 
 
-def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0, rounds=3):
-    """N = 1e6: memory and cost per collision against N = 1e4 at the same density, both as a
-    whole run (bench_rate: setup and first rebuild included) and as the event loop's steady
-    state (steady_rate). With the default md.sync_events a sync comes every 16 N events (see
-    engine.sync_interval): the whole run (t_end = 2, ~1e7 events) has only the initial rebuild,
-    so the steady state runs to t_end = 7 (~3.4e7 events), which includes two syncs at their
-    share of a long run.
+def run_events(eng, times, n):
+    """Run engine eng for n events (a sync point handled as the engine does); returns (CPU s,
+    collisions)."""
+    c0 = time.process_time()
+    coll0 = int(eng.I[engine.K.I_COLL])
+    left = n
+    while left > 0:
+        ev0 = int(eng.I[engine.K.I_EVENTS])
+        st = step(eng, times, np.zeros(0), left)
+        left -= int(eng.I[engine.K.I_EVENTS]) - ev0
+        if st not in (engine.K.ST_BUDGET, engine.K.ST_BUFFER, engine.K.ST_SYNC):
+            raise RuntimeError(f"the benchmark scene ended early (status {st})")
+    return time.process_time() - c0, int(eng.I[engine.K.I_COLL]) - coll0
 
-    The ratio is measured in ``rounds`` rounds, each an N = 1e4 reference (best of 3, 0.5 s
-    each) right before an N = 1e6 run (~10 s): the machine has slow phases of seconds to
-    minutes (the AMD EPYC host of the eighth round ran the same N = 1e4 loop at 1.17-1.71 M
-    coll/s within minutes), and a reference and a 1e6 run taken minutes apart gave ratios from
-    1.77 to 2.17 in three calls. The median of the rounds' ratios is printed with their range."""
+
+def paired_ratio(N_big, N_small, eta, big_events, big_slice=1_000_000, small_slice=2_000_000):
+    """Cost per collision at N_big over that at N_small, both event loops run in alternating
+    slices in one process (~0.6 s each), the CPU time of each summed: both see the same mix of
+    the machine's phases, which last from seconds to minutes on the project's hosts. The N_big
+    run covers big_events events, so that its syncs (every engine.sync_interval events) come at
+    their share. Returns (ratio, rate small, rate big) in collisions per CPU second."""
+    t_far = 1e9  # both runs end by their event counts, not by time
+    small = engine_for(scene(N_small, eta, 1.0, t_far))
+    big = engine_for(scene(N_big, eta, 1.0, t_far))
+    times = np.array([0.0, t_far])
+    cpu = [0.0, 0.0]
+    coll = [0, 0]
+    while int(big.I[engine.K.I_EVENTS]) < big_events:
+        for k, (eng, n) in enumerate(((small, small_slice), (big, big_slice))):
+            c, m = run_events(eng, times, n)
+            cpu[k] += c
+            coll[k] += m
+    rs, rb = coll[0] / cpu[0], coll[1] / cpu[1]
+    return rs / rb, rs, rb
+
+
+def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0, rounds=3):
+    """N = 1e6: memory and cost per collision against N = 1e4 at the same density.
+
+    The whole run (bench_rate: setup and first rebuild included) gives the peak memory. The
+    cost ratio is that of the event loops' steady state (setup excluded, syncs included): in
+    each of ``rounds`` rounds an N = 1e4 and an N = 1e6 engine run in alternating slices of
+    ~0.6 s (paired_ratio), the N = 1e6 one for 3.4e7 events (t ~ 7: two syncs, at their share
+    of a long run). The hosts have slow phases of seconds to minutes (within one round the
+    slices' own ratios spread over 1.8-3.6x), and the CPU and memory phases are independent
+    (fourteenth round): separate runs minutes apart gave ratios from 1.77 to 2.56 in one
+    session. The median of the rounds is printed with their range. (Until the fifteenth round
+    each round was a best-of-3 N = 1e4 reference right before one N = 1e6 run.)"""
     cfg = scene(N, eta, 1.0, t_end)
     rate, res = bench_rate("large", cfg, repeat)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -199,12 +234,11 @@ def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0, rounds=3):
     ratios = []
     for k in range(rounds):
         print(f"large    round {k + 1}: probe {probe():.2f} M coll/s")
-        small = steady_rate(scene(10_000, eta, 1.0, 30.0), 3)
-        big = steady_rate(cfg.replace(t_end=7.0), 1)
-        ratios.append(small[0] / big[0])
-        print(f"large    round {k + 1}: steady state (event loop incl. syncs, setup excluded) N=1e4 "
-              f"{small[0] / 1e6:.3f} M coll/s, N=1e6 {big[0] / 1e6:.3f} M coll/s (setup "
-              f"{big[2]:.1f} s CPU): cost per collision {ratios[-1]:.2f}x that at N=1e4")
+        ratio, small, big = paired_ratio(N, 10_000, eta, 34_000_000)
+        ratios.append(ratio)
+        print(f"large    round {k + 1}: steady state (event loops in alternating slices, syncs "
+              f"included) N=1e4 {small / 1e6:.3f} M coll/s, N=1e6 {big / 1e6:.3f} M coll/s: "
+              f"cost per collision {ratio:.2f}x that at N=1e4")
     print(f"large    cost per collision at N=1e6: median {float(np.median(ratios)):.2f}x that at "
           f"N=1e4 (rounds {min(ratios):.2f}-{max(ratios):.2f}x)")
     return rate, rss

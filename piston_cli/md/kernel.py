@@ -1223,17 +1223,18 @@ def _event_cell(i, G, EI, Q):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _prefetch_heads(i, c, G, head, Q):
-    """Request the cell-head lines of the three cell columns around cell c of disk i's side: both
-    ends of each column's three heads (12 bytes of int32, on two lines in 2 of 16 alignments;
-    requesting both ends measured +2-7 % at N = 1e6 with int64 heads, three paired runs of
-    three)."""
+def _prefetch_heads(i, c, w, G, head, Q):
+    """Request the cell-head lines of the (2 w + 1) x (2 w + 1) cells around cell c of disk i's
+    side: both ends of each column's 2 w + 1 heads (int32; 12 bytes for w = 1, on two lines in 2
+    of 16 alignments: requesting both ends measured +2-7 % at N = 1e6 with int64 heads, three
+    paired runs of three). w = 2 covers the neighbourhood of a partner in any adjacent cell too
+    (see the look-ahead's second stage)."""
     s = G[ux(i * NG + SIDE)]
     ny = Q[ux(Q_NY + s)]
     last = head.shape[1] - 1
-    for dc in range(-1, 2):
-        prefetch(head[ux(s)], min(max(c + dc * ny - 1, 0), last))
-        prefetch(head[ux(s)], min(max(c + dc * ny + 1, 0), last))
+    for dc in range(-w, w + 1):
+        prefetch(head[ux(s)], min(max(c + dc * ny - w, 0), last))
+        prefetch(head[ux(s)], min(max(c + dc * ny + w, 0), last))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -1252,14 +1253,17 @@ def _prefetch_first_disks(i, c, D, G, head, Q):
 @njit(cache=True, inline="always", error_model="numpy")
 def _prefetch_next_event(nt, N, D, G, EI, et, hh, hb, bt, head, Q):
     """The look-ahead's last stage for the event of particle nt: the first disks of the cells it
-    will read, its partner's cell heads and queue block (not for an event known to be stale;
-    queue_prefetch_rescan) and its own queue block (with its superblock's block minima)."""
+    will read and of its partner's cells, its partner's queue block (not for an event known to
+    be stale; queue_prefetch_rescan) and its own queue block (with its superblock's block
+    minima). The partner's cell heads came with nt's, one stage earlier (_prefetch_heads with
+    w = 2: the partner was found in a scan of nt's 3 x 3 cells; should either have crossed a
+    cell since, a head read here may miss, which costs time only)."""
     if nt < N:
         _prefetch_first_disks(nt, _event_cell(nt, G, EI, Q), D, G, head, Q)
         if EI[ux(nt * NG + ETYPE)] == EV_DISK:
             pj = EI[ux(nt * NG + EPART)]
             if D[ux(pj * ND + CNT)] == EI[ux(nt * NG + ECNT)]:
-                _prefetch_heads(pj, G[ux(pj * NG + CELL)], G, head, Q)
+                _prefetch_first_disks(pj, G[ux(pj * NG + CELL)], D, G, head, Q)
                 queue_prefetch_rescan(pj, et, hh, hb)
         queue_prefetch_block(nt, et, hh, bt)
 
@@ -1402,13 +1406,11 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                 _hit_wall(i, typ, te, D, G, P, I)
 
         # ---- common tail: re-predict the disks named above, then restore the queue for them,
-        #      then the piston (look-ahead: the partner's cell heads were requested one event ago;
-        #      its 9 first disks now arrive while the first disk's prediction runs). Both
-        #      predictions come before both queue updates: the same results (a prediction reads
-        #      no queue), and the second scan's loads no longer wait behind the first update's
-        #      heap walk (N = 1e6 +3.2 %, N = 1e4 +3 % within the noise, four and five runs each).
-        if lookahead and p2 >= 0:
-            _prefetch_first_disks(p2, G[ux(p2 * NG + CELL)], D, G, head, Q)
+        #      then the piston (look-ahead: the partner's 9 first disks were requested with the
+        #      event's own, one event ago). Both predictions come before both queue updates: the
+        #      same results (a prediction reads no queue), and the second scan's loads no longer
+        #      wait behind the first update's heap walk (N = 1e6 +3.2 %, N = 1e4 +3 % within the
+        #      noise, four and five runs each).
         buf[BUF_CELL] = -1  # the event may have moved a disk: the second prediction may reuse
         for k in range(2):  # the first one's neighbours, no earlier ones
             idx = p1 if k == 0 else p2
@@ -1440,17 +1442,18 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         # look-ahead (large N, where every row comes from DRAM): a three-stage pipeline over the
         # next three events, so that each request has a whole event's time (~0.8 us) to arrive
         # before its data are needed: the rows of the third event's particle; the partner's rows
-        # and the cell heads of the second (whose rows were requested one event ago); the first
-        # disk of each of the next event's 9 cells (their heads were requested one event ago),
-        # the heads of its partner's cells and its queue block (_prefetch_next_event: for the
+        # and the cell heads of the second (whose rows were requested one event ago; for a
+        # collision the 5 x 5 cells around its own, which hold the partner's 3 x 3 too); the
+        # first disk of each of the next event's 9 cells and of its partner's 9 (their heads
+        # were requested one event ago) and the queue blocks (_prefetch_next_event: for the
         # second event, at the next event's tail before its queue updates, see there; here only
-        # if that guess was not the event that came). The next three events are the
-        # queue's three earliest blocks (queue_next_two; a void mirror image skipped, see
-        # below), and the queue changes little at the
-        # top from one event to the next, so the guesses are mostly right; a wrong one costs a
-        # wasted request, never a different result. The cells are those the event will read
-        # (_event_cell: for a crossing, around the cell it crosses into, which its strip scan and
-        # cell move read; around its old cell the new strip was missed: +1-6 % at N = 1e6).
+        # if that guess was not the event that came). The next three events are the queue's
+        # three earliest blocks (queue_next_two; a void mirror image skipped, see below), and
+        # the queue changes little at the top from one event to the next, so the guesses are
+        # mostly right; a wrong one costs a wasted request, never a different result. The cells
+        # are those the event will read (_event_cell: for a crossing, around the cell it crosses
+        # into, which its strip scan and cell move read; around its old cell the new strip was
+        # missed: +1-6 % at N = 1e6).
         if lookahead:
             nt = queue_top(hh, hb)[0]
             r1, r2 = queue_next_two(hh, hb)
@@ -1477,7 +1480,13 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                     prefetch(D, pj * ND)
                     prefetch(G, pj * NG)
                     queue_prefetch_record(pj, hh, hb)  # read by the next stage
-                _prefetch_heads(r1, _event_cell(r1, G, EI, Q), G, head, Q)
+                    # the 5 x 5 cells around r1's: its partner's 3 x 3 among them, so that the
+                    # next stage can request the partner's first disks, an event before its
+                    # scan instead of at the start of the collision's tail (N = 1e6 +6.1 /
+                    # +10.7 %, four and five processes, the same state)
+                    _prefetch_heads(r1, _event_cell(r1, G, EI, Q), 2, G, head, Q)
+                else:
+                    _prefetch_heads(r1, _event_cell(r1, G, EI, Q), 1, G, head, Q)
             if nt != guess or nt == p1 or nt == p2:
                 _prefetch_next_event(nt, N, D, G, EI, et, hh, hb, bt, head, Q)
             guess = r1  # the next event's last stage comes before its queue updates

@@ -67,9 +67,8 @@ from numba import njit
 
 from piston_cli.md.intrinsics import prefetch, stack_i64, ux
 from piston_cli.md.queue import (queue_build, queue_fourth, queue_lower, queue_next_two,
-                                 queue_prefetch_block,
-                                 queue_prefetch_record, queue_prefetch_rescan, queue_runner_up,
-                                 queue_top, queue_update)
+                                 queue_prefetch_block, queue_prefetch_record,
+                                 queue_prefetch_rescan, queue_runner_up, queue_top, queue_update)
 from piston_cli.md.rules import disk_disk, disk_disk_loss, disk_piston, gap_time, pair_time_below
 from piston_cli.md.simd import ROW_LAYOUT, pair_times4
 
@@ -1483,7 +1482,8 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                     # the 5 x 5 cells around r1's: its partner's 3 x 3 among them, so that the
                     # next stage can request the partner's first disks, an event before its
                     # scan instead of at the start of the collision's tail (N = 1e6 +6.1 /
-                    # +10.7 %, four and five processes, the same state)
+                    # +10.7 / +6.2 % in slower memory phases, -4.7 / -3.1 % in a faster one,
+                    # 4-6 fresh processes each, the same state)
                     _prefetch_heads(r1, _event_cell(r1, G, EI, Q), 2, G, head, Q)
                 else:
                     _prefetch_heads(r1, _event_cell(r1, G, EI, Q), 1, G, head, Q)

@@ -110,7 +110,7 @@ def _specialised(pyfunc, name, **constants):
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
     "intrinsics.py": "1f951349a6fe9ba4",
-    "queue.py": "f6e7d78acb86ff3d",
+    "queue.py": "27bc0b9090976e2a",
     "rules.py": "8a89ebd7098d954f",
     "simd.py": "72beee2b03aecb21",
 }

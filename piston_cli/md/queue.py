@@ -403,6 +403,27 @@ def queue_runner_up(hh, hb):
 
 
 @njit(**_OPTS, inline="always")
+def _earliest_three(lo, hi, hh):
+    """The three earliest of heap slots lo..hi-1, in order: (slot, time) x 3 flattened; slot 0
+    at time inf where there are fewer. A tie keeps the lower slot first."""
+    a1 = 0
+    t1 = INF
+    a2 = 0
+    t2 = INF
+    a3 = 0
+    t3 = INF
+    for c in range(lo, hi):
+        tc = hh[ux(2 * (c + HOFF))]
+        if tc < t1:
+            a3, t3, a2, t2, a1, t1 = a2, t2, a1, t1, c, tc
+        elif tc < t2:
+            a3, t3, a2, t2 = a2, t2, c, tc
+        elif tc < t3:
+            a3, t3 = c, tc
+    return a1, t1, a2, t2, a3, t3
+
+
+@njit(**_OPTS, inline="always")
 def queue_next_two(hh, hb):
     """Particles of the blocks with the second- and third-earliest minima: the root's earliest
     child c1, and the earlier of the root's second-earliest child and c1's earliest child (in a
@@ -410,6 +431,8 @@ def queue_next_two(hh, hb):
     holds only the earliest event, these are the next two events' particles. Used only to
     request rows early; returns the root's particle where a level is missing."""
     n = int_bits(hh[NH_AT])
+    # the root's two earliest children: a loop of its own (_earliest_three's third is not
+    # optimised away: 89 branches instead of 71, -2 % at N = 1e6 within the noise)
     m1 = 0
     t1 = INF
     m2 = 0
@@ -417,13 +440,9 @@ def queue_next_two(hh, hb):
     for c in range(1, min(HAR + 1, n)):
         tc = hh[ux(2 * (c + HOFF))]
         if tc < t1:
-            m2 = m1
-            t2 = t1
-            m1 = c
-            t1 = tc
+            m2, t2, m1, t1 = m1, t1, c, tc
         elif tc < t2:
-            m2 = c
-            t2 = tc
+            m2, t2 = c, tc
     c0 = (m1 << HSH) + 1
     m2 = _earliest_slot(c0, min(c0 + HAR, n), m2, t2, hh)[0]
     return (_element_particle(int_bits(hh[ux(2 * (m1 + HOFF) + 1)]), hh, hb),
@@ -440,31 +459,9 @@ def queue_fourth(hh, hb):
     only to request rows early (a tie may name either of the tied elements); the root's
     particle where the heap is too small."""
     n = int_bits(hh[NH_AT])
-    a1 = 0
-    t1 = INF
-    a2 = 0
-    t2 = INF
-    a3 = 0
-    t3 = INF
-    for c in range(1, min(HAR + 1, n)):
-        tc = hh[ux(2 * (c + HOFF))]
-        if tc < t1:
-            a3, t3, a2, t2, a1, t1 = a2, t2, a1, t1, c, tc
-        elif tc < t2:
-            a3, t3, a2, t2 = a2, t2, c, tc
-        elif tc < t3:
-            a3, t3 = c, tc
-    b1 = 0
-    u1 = INF
-    b2 = 0
-    u2 = INF
+    a1, t1, a2, t2, a3, t3 = _earliest_three(1, min(HAR + 1, n), hh)
     c0 = (a1 << HSH) + 1
-    for c in range(c0, min(c0 + HAR, n)):
-        tc = hh[ux(2 * (c + HOFF))]
-        if tc < u1:
-            b2, u2, b1, u1 = b1, u1, c, tc
-        elif tc < u2:
-            b2, u2 = c, tc
+    b1, u1, b2, u2 = _earliest_three(c0, min(c0 + HAR, n), hh)[:4]
     if t2 <= u1:  # the third is a2 (none if a2 is 0: the range below is then empty)
         m, tm = (a3, t3) if t3 <= u1 else (b1, u1)
         lo = (a2 << HSH) + 1 if a2 > 0 else n

@@ -199,20 +199,24 @@ def paired_ratio(N_big, N_small, eta, big_events, big_slice=1_000_000, small_sli
     slices in one process (~0.6 s each), the CPU time of each summed: both see the same mix of
     the machine's phases, which last from seconds to minutes on the project's hosts. The N_big
     run covers big_events events, so that its syncs (every engine.sync_interval events) come at
-    their share. Returns (ratio, rate small, rate big) in collisions per CPU second."""
+    their share. Returns (ratio, rate small, rate big, ratio of the fastest slices) in
+    collisions per CPU second; the last is the ratio under each side's best conditions, also
+    symmetric."""
     t_far = 1e9  # both runs end by their event counts, not by time
     small = engine_for(scene(N_small, eta, 1.0, t_far))
     big = engine_for(scene(N_big, eta, 1.0, t_far))
     times = np.array([0.0, t_far])
     cpu = [0.0, 0.0]
     coll = [0, 0]
+    best = [0.0, 0.0]
     while int(big.I[engine.K.I_EVENTS]) < big_events:
         for k, (eng, n) in enumerate(((small, small_slice), (big, big_slice))):
             c, m = run_events(eng, times, n)
             cpu[k] += c
             coll[k] += m
+            best[k] = max(best[k], m / c)
     rs, rb = coll[0] / cpu[0], coll[1] / cpu[1]
-    return rs / rb, rs, rb
+    return rs / rb, rs, rb, best[0] / best[1]
 
 
 def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0, rounds=3):
@@ -225,8 +229,12 @@ def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0, rounds=3):
     of a long run). The hosts have slow phases of seconds to minutes (within one round the
     slices' own ratios spread over 1.8-3.6x), and the CPU and memory phases are independent
     (fourteenth round): separate runs minutes apart gave ratios from 1.77 to 2.56 in one
-    session. The median of the rounds is printed with their range. (Until the fifteenth round
-    each round was a best-of-3 N = 1e4 reference right before one N = 1e6 run.)"""
+    session. The median of the rounds is printed with their range, and per round also the
+    ratio of the two sides' fastest slices. (Until the fifteenth round each round was a best-of-3
+    N = 1e4 reference right before one N = 1e6 run: the best of three on one side only, and the
+    two sides minutes apart. With the fifteenth round's code that way gave 2.32x and 2.36x in two
+    calls, the paired way 1.90-1.99x in the same hour; the N = 1e6 rates were alike, the N = 1e4
+    best-of-3 ran 10-20 % above the N = 1e4 slices' mean.)"""
     cfg = scene(N, eta, 1.0, t_end)
     rate, res = bench_rate("large", cfg, repeat)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -234,11 +242,11 @@ def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0, rounds=3):
     ratios = []
     for k in range(rounds):
         print(f"large    round {k + 1}: probe {probe():.2f} M coll/s")
-        ratio, small, big = paired_ratio(N, 10_000, eta, 34_000_000)
+        ratio, small, big, fastest = paired_ratio(N, 10_000, eta, 34_000_000)
         ratios.append(ratio)
         print(f"large    round {k + 1}: steady state (event loops in alternating slices, syncs "
               f"included) N=1e4 {small / 1e6:.3f} M coll/s, N=1e6 {big / 1e6:.3f} M coll/s: "
-              f"cost per collision {ratio:.2f}x that at N=1e4")
+              f"cost per collision {ratio:.2f}x that at N=1e4 (fastest slices' {fastest:.2f}x)")
     print(f"large    cost per collision at N=1e6: median {float(np.median(ratios)):.2f}x that at "
           f"N=1e4 (rounds {min(ratios):.2f}-{max(ratios):.2f}x)")
     return rate, rss

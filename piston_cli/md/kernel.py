@@ -110,7 +110,7 @@ def _specialised(pyfunc, name, **constants):
 #: too; tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
     "intrinsics.py": "1f951349a6fe9ba4",
-    "queue.py": "27bc0b9090976e2a",
+    "queue.py": "950033589fd5eda1",
     "rules.py": "8a89ebd7098d954f",
     "simd.py": "72beee2b03aecb21",
 }
@@ -1474,6 +1474,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
             prefetch(D, max(min(r2, N - 1), 0) * ND)  # r2 = N is the piston: no D row
             prefetch(G, r2 * NG)
             if r1 < N:
+                w = 1
                 if EI[ux(r1 * NG + ETYPE)] == EV_DISK:
                     pj = EI[ux(r1 * NG + EPART)]
                     prefetch(D, pj * ND)
@@ -1484,9 +1485,8 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                     # scan instead of at the start of the collision's tail (N = 1e6 +6.1 /
                     # +10.7 / +6.2 % in slower memory phases, -4.7 / -3.1 % in a faster one,
                     # 4-6 fresh processes each, the same state)
-                    _prefetch_heads(r1, _event_cell(r1, G, EI, Q), 2, G, head, Q)
-                else:
-                    _prefetch_heads(r1, _event_cell(r1, G, EI, Q), 1, G, head, Q)
+                    w = 2
+                _prefetch_heads(r1, _event_cell(r1, G, EI, Q), w, G, head, Q)
             if nt != guess or nt == p1 or nt == p2:
                 _prefetch_next_event(nt, N, D, G, EI, et, hh, hb, bt, head, Q)
             guess = r1  # the next event's last stage comes before its queue updates

@@ -23,9 +23,9 @@ the sift-down after every event cost ~150 ns (fourteenth round): the superblocks
 slots, and the event's superblock rescan reads 4 lines requested an event early.
 
 Slot k of the heap (root 0, children 8k+1..8k+8) has its key at hh[2 (k + HOFF)] and its
-element (block or superblock) at hh[2 (k + HOFF) + 1], an int64 stored in the float array by its
-bits (intrinsics.float_bits, read back with int_bits: a move, where a float -> int conversion sat on the path of every heap
-write); with HOFF = 3 the eight children of a slot fill two adjacent 64-byte-aligned lines (the
+element (block or superblock) at hh[2 (k + HOFF) + 1], an int64 stored in the float array by
+its bits (intrinsics.float_bits, read back with int_bits: a move, where a float -> int
+conversion sat on the path of every heap write); with HOFF = 3 the eight children of a slot fill two adjacent 64-byte-aligned lines (the
 engine aligns hh). hb is one flat int64 array (block b at 2 b, 2 b + 1: a shift where a 2-d
 index multiplied by a stride read from memory).
 Ties are broken by position (the lower particle index in a block scan, the heap's own order
@@ -247,6 +247,14 @@ def _block_scan(b, bsh, et, hb, bt):
 
 
 @njit(**_OPTS, inline="always")
+def _super_scan(e, lo, hb, bt):
+    """Recompute the minimum of superblock e (blocks lo .. lo + 31) from the block minima."""
+    q, m = first_min32(bt, ux(lo))
+    bt[ux(e)] = m
+    hb[ux(2 * e + ARG)] = lo + q
+
+
+@njit(**_OPTS, inline="always")
 def _super_lower(e, b, t, hh, hb, bt):
     """Superblock e's minimum falls to t, block b's (t < bt[e])."""
     bt[ux(e)] = t
@@ -281,11 +289,8 @@ def _block_changed(b, hh, hb, bt):
             # the superblock's minimum moved: rescan its 32 block minima (either direction,
             # as for a block)
             t0 = bt[ux(e)]
-            lo = (b >> ssh) << ssh
-            q, m = first_min32(bt, ux(lo))
-            bt[ux(e)] = m
-            hb[ux(2 * e + ARG)] = lo + q
-            if m != t0:
+            _super_scan(e, (b >> ssh) << ssh, hb, bt)
+            if bt[ux(e)] != t0:
                 _heap_key_changed(e, hh, hb, bt)
 
 
@@ -326,7 +331,8 @@ def queue_lower(idx, et, hh, hb, bt):
 
 @njit(**_OPTS, inline="always")
 def _prefetch_block_lines(b, bsh, et):
-    """Request the cache lines of block b of ``et``."""
+    """Request the cache lines of block b (2**bsh elements) of ``et`` (or of ``bt``: a
+    superblock's block minima)."""
     lo = b << bsh
     last = et.shape[0] - 1
     for k in range(0, 1 << bsh, 8):
@@ -343,9 +349,7 @@ def queue_prefetch_block(idx, et, hh, bt):
     _prefetch_block_lines(b, bsh, et)
     ssh = int_bits(hh[SSH_AT])
     if ssh > 0:
-        lo = (b >> ssh) << ssh
-        for k in range(0, 1 << ssh, 8):
-            prefetch(bt, lo + k)
+        _prefetch_block_lines(b >> ssh, ssh, bt)  # the superblock's block minima
 
 
 @njit(**_OPTS, inline="always")
@@ -493,11 +497,8 @@ def queue_build(et, hh, hb, bt):
             hb[ux(2 * b + ARG)] = n - 1
         for k in range(nh):
             e = sb0 + k
-            lo = k << ssh
-            q, m = first_min32(bt, ux(lo))
-            bt[ux(e)] = m
-            hb[ux(2 * e + ARG)] = lo + q
-            hh[ux(2 * (k + HOFF))] = m
+            _super_scan(e, k << ssh, hb, bt)
+            hh[ux(2 * (k + HOFF))] = bt[ux(e)]
             hh[ux(2 * (k + HOFF) + 1)] = float_bits(e)
             hb[ux(2 * e + SLOT)] = k
     for k in range((nh - 2) >> HSH, -1, -1):

@@ -4,7 +4,8 @@ docs/performance.md with date and machine).
 - the ODE model of the fig. 1 and fig. 5 scenes (both closures): wall time and rhs evaluations;
 - `granpiston plot --figure all` from an empty data directory (target: under 2 minutes);
 - a sweep of 200 realizations of the alpha = 0.85 scene on the local pool (runs per second);
-- the numba cache: a second process must load every kernel from the cache (no compilation).
+- the numba cache: a second process must load every kernel from the cache (no compilation);
+- the H5MD writer: the cost of appending a block of 10,000 samples of every MD observable.
 
 Usage: .venv/bin/python benchmarks/bench_pipeline.py [--workers N]
 """
@@ -79,6 +80,30 @@ def bench_cache(tmp: Path) -> None:
     print(f"numba cache, a fresh process running a short MD: {w:.1f} s wall, kernel signatures loaded from cache: {out[0]}, compiled: {out[1]}")
 
 
+def bench_h5md_append(tmp: Path) -> None:
+    """Median cost of one append of 10,000 samples (all MD observables) to an open writer."""
+    import numpy as np
+
+    from piston_cli import __version__
+    from piston_cli.io.h5md import H5MDWriter
+    from piston_cli.observables import MD as obs
+
+    m = 10_000
+    rng = np.random.default_rng(0)
+    costs = []
+    with H5MDWriter(tmp / "append.h5", observables=obs, config_toml='model = "md"\n', seed=1,
+                    version=__version__, flush_seconds=1e9) as w:
+        for k in range(12):
+            t = 0.25 * np.arange(k * m, (k + 1) * m) + 1e-3
+            vals = {n: (np.arange(m, dtype=np.int64) if np.dtype(d).kind == "i" else rng.normal(size=m))
+                    for n, d in obs.items()}
+            t0 = time.perf_counter()
+            w.append(t, vals)
+            costs.append(time.perf_counter() - t0)
+    print(f"h5md append: 10,000 samples per block, median {1e3 * np.median(costs):.2f} ms "
+          f"(min {1e3 * min(costs):.2f}, max {1e3 * max(costs):.2f}) over {len(costs)} blocks")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
@@ -86,6 +111,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         bench_cache(tmp)
+        bench_h5md_append(tmp)
         bench_ode(tmp)
         bench_figures(tmp)
         bench_sweep(tmp, args.workers)

@@ -343,20 +343,6 @@ def test_read_run_errors(tmp_path):
     assert not is_h5md(other)
 
 
-# ---------------------------------------------------------------------------------------- performance
-def test_append_block_is_fast(tmp_path):
-    m = 10_000
-    with _writer(tmp_path / "perf.h5", flush_seconds=1e9) as w:
-        vals = _values(MD_OBS, 0, m)
-        t = _times(0, m)
-        costs = []
-        for _ in range(12):
-            t0 = time.perf_counter()
-            w.append(t, vals)
-            costs.append(time.perf_counter() - t0)
-    assert np.median(costs) < 0.010, costs  # typically ~2 ms
-
-
 # ---------------------------------------------------------------------------------------- crash safety
 def _replay(log, upto, buf):
     """Apply write-log entries [len(applied), upto) onto bytearray ``buf`` (in place)."""

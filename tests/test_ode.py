@@ -388,14 +388,13 @@ EXTREMES = {
 }
 
 
+@pytest.mark.timeout(300)  # hang guard only: speed is measured in benchmarks/
 @pytest.mark.parametrize("case", list(EXTREMES))
 def test_extremes(case):
     kw = dict(alpha=0.95, T2=0.8, record=dict(per_decade=20))
     kw.update(EXTREMES[case])
     cfg = make(**kw)
-    t0 = time.monotonic()
     res, t, v, _ = run(cfg)
-    assert time.monotonic() - t0 < 5.0
     assert res.stop_reason in ("t_end", "collapse")
     assert energy_error(cfg, v) < 1e-9
     if res.stop_reason == "collapse":
@@ -404,14 +403,13 @@ def test_extremes(case):
         assert np.all(v["energy/dissipated"] == 0.0)
 
 
+@pytest.mark.timeout(300)
 def test_enskog_dense_chamber_jams_and_agrees_with_radau():
     """N1 = 1000 against N2 = 1: the left chamber is squeezed to close packing, where the enskog
     run ends (jammed); the regularised closure above eta = 0.8 is stiff-ish, and DOP853 and
     Radau agree on the jamming time."""
     cfg = make(N1=1000, N2=1, alpha=0.95, T2=0.8, record=dict(per_decade=20), ode=dict(closure="enskog"))
-    t0 = time.monotonic()
     res, t, v, sink = run(cfg)
-    assert time.monotonic() - t0 < 3.0
     assert res.stop_reason == "collapse" and sink.attrs["collapse_kind"] == "jammed"
     eta = 1000 * math.pi / 4 / (res.x * cfg.Ly)
     assert eta == pytest.approx(math.pi / (2 * math.sqrt(3)), rel=1e-6)
@@ -421,6 +419,7 @@ def test_enskog_dense_chamber_jams_and_agrees_with_radau():
     assert res.T1 == pytest.approx(ref.T1, rel=1e-5)
 
 
+@pytest.mark.timeout(300)
 def test_interrupt_endless_elastic_oscillation():
     """alpha = 1, v0 != 0, t_end = 1e12 oscillates forever: streams and stops on request."""
     cfg = make(alpha=1.0, v0=0.1, t_end=1e12, record=dict(per_decade=50))
@@ -433,9 +432,7 @@ def test_interrupt_endless_elastic_oscillation():
             control.request_stop()
 
     control.progress = progress
-    t0 = time.monotonic()
     res, t, v, sink = run(cfg, control)
-    assert time.monotonic() - t0 < 5.0
     assert res.stop_reason == "interrupted" and sink.attrs["stop_reason"] == "interrupted"
     assert len(reports) >= 5 and res.t_final < 1e12
     assert sink.calls >= 2

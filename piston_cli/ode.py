@@ -129,6 +129,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from piston_cli.config import ETA_CLOSE_PACKING, RunConfig
+from piston_cli.result import RunResult
 
 __all__ = [
     "ETA_RANGE",
@@ -469,25 +470,8 @@ def _logit(r: float) -> float:
 # Driver
 
 
-@dataclass(frozen=True)
-class OdeResult:
-    """Outcome of :func:`run_ode`."""
-
-    stop_reason: str  # "t_end" | "collapse" | "wall_distance" | "temperature_ratio" | "interrupted"
-    t_final: float  # time of the final state (stop time, or t_end)
-    collapse_time: float | None
-    collapse_side: str | None  # "left" | "right" | None
-    n_samples: int  # samples written (sample times <= t_final)
-    x: float
-    v: float
-    T1: float
-    T2: float
-    nfev: int
-    wall: float  # wall seconds
-    closure_out_of_range_time: float | None = None
-    closure_regularized_time: float | None = None
-    n_bounces: int = 0  # elastic bounces off the wall of an empty chamber
-    collapse_time_extrapolated: float | None = None  # see _extrapolate_collapse
+#: The ODE result is the run result of every model (piston_cli/result.py).
+OdeResult = RunResult
 
 
 def _event(fun, terminal: bool, direction: float):
@@ -817,12 +801,12 @@ def run_ode(cfg: RunConfig, times: np.ndarray, sink, control=None, params: OdePa
         collapse_time=None if collapse_time is None else float(collapse_time),
         collapse_side=stop_side if stop_reason == "collapse" else None,
         n_samples=int(n_written),
-        x=final["x"],
-        v=final["v"],
+        X=final["x"],
+        V=final["v"],
         T1=final["T1"],
         T2=final["T2"],
         nfev=int(nfev),
-        wall=time.monotonic() - wall0,
+        wall_seconds=time.monotonic() - wall0,
         closure_out_of_range_time=log.first.get("closure_out_of_range_time"),
         closure_regularized_time=log.first.get("closure_regularized_time"),
         n_bounces=n_bounces,

@@ -286,16 +286,16 @@ def run(
         stop_reason=reason,
         t_final=float(result.t_final),
         wall_seconds=time.monotonic() - t_start,
-        X=float(getattr(result, "X", getattr(result, "x", math.nan))),
+        X=float(result.X),
         T1=float(result.T1),
         T2=float(result.T2),
-        events=getattr(result, "events", None),
-        collisions=getattr(result, "collisions", None),
-        collapse_time=getattr(result, "collapse_time", None),
-        collapse_side=getattr(result, "collapse_side", None),
+        events=result.events,
+        collisions=result.collisions,
+        collapse_time=result.collapse_time,
+        collapse_side=result.collapse_side,
         resumed=resume,
         compiled=_numba_compiled() if cfg.model == "md" else 0,
-        sim_seconds=getattr(result, "wall_seconds", None),
+        sim_seconds=result.wall_seconds,
     )
     if status == "interrupted":
         exc = RunInterrupted(

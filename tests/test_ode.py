@@ -63,7 +63,7 @@ def run(cfg, control=None, params=None):
     assert np.all(t <= res.t_final)
     for k in KEYS:
         assert np.all(np.isfinite(v[k])), k
-    for name in ("x", "v", "T1", "T2", "t_final"):
+    for name in ("X", "V", "T1", "T2", "t_final"):
         assert math.isfinite(getattr(res, name)), name
     assert sink.attrs["stop_reason"] == res.stop_reason
     return res, t, v, sink
@@ -314,7 +314,7 @@ def test_collapse_of_the_colder_side():
     assert res.stop_reason == "collapse" and res.collapse_side == "right"
     assert 0 < res.collapse_time < 1e7 and math.isfinite(res.collapse_time)
     assert sink.attrs["collapse_time"] == res.collapse_time and sink.attrs["collapse_side"] == "right"
-    assert 100.0 - res.x < 1e-11 and t[-1] < res.collapse_time
+    assert 100.0 - res.X < 1e-11 and t[-1] < res.collapse_time
     assert res.collapse_time <= res.collapse_time_extrapolated < res.collapse_time * (1 + 1e-5)
     assert energy_error(cfg, v) < 1e-9
 
@@ -349,7 +349,7 @@ def test_stop_wall_distance():
     cfg = make(T2=0.8, alpha=0.95, stop=dict(wall_distance=10.0))
     res, t, v, sink = run(cfg)
     assert res.stop_reason == "wall_distance" and sink.attrs["stop_side"] == "right"
-    assert 100.0 - res.x == pytest.approx(10.0, rel=1e-9)
+    assert 100.0 - res.X == pytest.approx(10.0, rel=1e-9)
     assert np.all(100.0 - v["piston/position"] > 10.0)
     assert res.collapse_time is None and "collapse_time" not in sink.attrs
 
@@ -411,7 +411,7 @@ def test_enskog_dense_chamber_jams_and_agrees_with_radau():
     cfg = make(N1=1000, N2=1, alpha=0.95, T2=0.8, record=dict(per_decade=20), ode=dict(closure="enskog"))
     res, t, v, sink = run(cfg)
     assert res.stop_reason == "collapse" and sink.attrs["collapse_kind"] == "jammed"
-    eta = 1000 * math.pi / 4 / (res.x * cfg.Ly)
+    eta = 1000 * math.pi / 4 / (res.X * cfg.Ly)
     assert eta == pytest.approx(math.pi / (2 * math.sqrt(3)), rel=1e-6)
     assert energy_error(cfg, v) < 1e-9
     ref, _, vr, _ = run(cfg.replace(ode=dataclasses.replace(cfg.ode, method="Radau")))
@@ -488,6 +488,6 @@ def test_enskog_stops_when_a_chamber_jams_at_close_packing():
     res = run_ode(cfg, sample_times(cfg.record, cfg.t_end), sink)
     assert res.stop_reason == "collapse" and res.collapse_side == "left"
     assert sink.attrs["collapse_kind"] == "jammed"
-    eta_final = 100 * math.pi / 4 / (res.x * 50.0)
+    eta_final = 100 * math.pi / 4 / (res.X * 50.0)
     assert abs(eta_final / ETA_CP - 1) < 1e-6
     assert res.t_final < cfg.t_end and all(math.isfinite(v) for v in sink.x)

@@ -51,6 +51,7 @@ from piston_cli.md import precompile
 from piston_cli.md import queue as event_queue
 from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint
 from piston_cli.md.state import MdState, initial_state, species  # noqa: F401 (re-exported)
+from piston_cli.result import RunResult
 
 MD_OBSERVABLES = observables.MD
 _FLOAT_COLS = {
@@ -154,25 +155,8 @@ _STATUS_REASON = {
 }
 
 
-@dataclass(frozen=True)
-class MdResult:
-    """What an MD run ended with."""
-
-    stop_reason: str
-    t_final: float
-    events: int
-    collisions: int
-    tc_collisions: int
-    piston_collisions: int
-    wall_collisions: int
-    wall_seconds: float
-    X: float
-    V: float
-    T1: float
-    T2: float
-    n_samples: int
-    n_frames: int
-    stall: bool = False
+#: The MD result is the run result of every model (piston_cli/result.py).
+MdResult = RunResult
 
 
 def _grid(cfg: RunConfig, side: int, X: float, cap: int) -> tuple[int, int, float, float]:

@@ -20,11 +20,11 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from piston_cli.errors import ConfigError
+from piston_cli.hard_disks import ETA_CLOSE_PACKING  # noqa: F401 (re-exported)
 
 # Densest area fraction at which the initial placement is guaranteed (issue: engine, up to 0.75);
 # hexagonal close packing is pi / (2 sqrt 3) = 0.9069.
 MAX_INITIAL_AREA_FRACTION = 0.75
-ETA_CLOSE_PACKING = math.pi / (2.0 * math.sqrt(3.0))
 
 MODELS = ("md", "ode")
 CLOSURES = ("ideal", "enskog")

@@ -128,7 +128,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from piston_cli.config import ETA_CLOSE_PACKING, RunConfig
+from piston_cli import hard_disks
+from piston_cli.config import RunConfig
+from piston_cli.hard_disks import ETA_CLOSE_PACKING
 from piston_cli.result import RunResult
 
 __all__ = [
@@ -150,7 +152,6 @@ __all__ = [
     "run_ode",
 ]
 
-ETA_CP = math.pi / (2.0 * math.sqrt(3.0))  # hexagonal close packing, 0.9069
 ETA_RANGE = 0.6  # the fluid formulas are good to 1-2 % up to here (physics.md 5)
 ETA_SWITCH = 0.8  # above this the area fraction is regularised (saturates at eta_cp)
 COLLAPSE_LENGTH = 1e-14  # l_i / L_acc at which a chamber counts as collapsed
@@ -249,14 +250,12 @@ def eta_regularized(eta: float) -> float:
 
 def henderson_g(eta: float) -> float:
     """Henderson's contact value g(eta) = (1 - 7 eta/16)/(1 - eta)^2 (at the regularised eta)."""
-    e = eta_regularized(eta)
-    return (1.0 - 7.0 * e / 16.0) / ((1.0 - e) * (1.0 - e))
+    return hard_disks.contact_value(eta_regularized(eta))
 
 
 def henderson_Z(eta: float) -> float:
     """Henderson's equation of state Z(eta) = (1 + eta^2/8)/(1 - eta)^2 (at the regularised eta)."""
-    e = eta_regularized(eta)
-    return (1.0 + e * e / 8.0) / ((1.0 - e) * (1.0 - e))
+    return hard_disks.compressibility(eta_regularized(eta))
 
 
 def closure_ideal(p: OdeParams, X1, X2, l1, l2, T1, T2):
@@ -546,7 +545,7 @@ def _build_events(p: OdeParams, cfg: RunConfig, y0: np.ndarray):
     if p.closure == "enskog" and not p.fixed:
         # A chamber squeezed to close packing is jammed: that is the enskog model's collapse
         # (the MD ends in a close-packed layer too; the fluid formulas mean nothing beyond it).
-        terminal += [("jammed", side, ev) for side, ev in _area_fraction_events(p, ETA_CP, True)]
+        terminal += [("jammed", side, ev) for side, ev in _area_fraction_events(p, ETA_CLOSE_PACKING, True)]
     d = cfg.stop.wall_distance
     if d is not None and not p.fixed:
         for side, s_off, sign in (("left", p.s1, 1.0), ("right", p.s2, -1.0)):

@@ -468,7 +468,8 @@ def test_enskog_stops_when_a_chamber_jams_at_close_packing():
     import math
 
     from piston_cli.config import from_dict
-    from piston_cli.ode import ETA_CP, run_ode
+    from piston_cli.hard_disks import ETA_CLOSE_PACKING as ETA_CP
+    from piston_cli.ode import run_ode
     from piston_cli.sampling import sample_times
 
     cfg = from_dict(dict(model="ode", N1=100, N2=100, alpha=0.99, M=2000.0, Lx=100.0, Ly=50.0,

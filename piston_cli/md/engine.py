@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from piston_cli import config as _config
-from piston_cli import observables
+from piston_cli import hard_disks, observables
 from piston_cli.config import RunConfig
 from piston_cli.errors import ConfigError
 from piston_cli.md import kernel as K
@@ -87,9 +87,7 @@ def stall_window(cfg: RunConfig) -> float:
     for N, T, length in ((cfg.N1, cfg.T1, cfg.x0), (cfg.N2, cfg.T2, cfg.Lx - cfg.x0)):
         if N > 0:
             n = N / (length * cfg.Ly)
-            eta = n * math.pi * cfg.sigma**2 / 4.0
-            g = (1.0 - 7.0 * eta / 16.0) / (1.0 - eta) ** 2
-            nu0 = max(nu0, 2.0 * n * cfg.sigma * g * math.sqrt(math.pi * T / cfg.m))
+            nu0 = max(nu0, hard_disks.collision_frequency(n, T, cfg.sigma, cfg.m))
     N = cfg.N1 + cfg.N2
     if N == 0 or nu0 == 0.0:
         return 0.0

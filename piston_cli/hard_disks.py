@@ -1,0 +1,32 @@
+"""The 2D hard-disk fluid: close packing and Henderson's equation of state (docs/theory.md,
+"The finite-density closure"). Pure functions of the area fraction eta = n pi sigma^2 / 4.
+
+Units: lengths in sigma, masses in m, k_B = 1.
+"""
+
+from __future__ import annotations
+
+import math
+
+#: Hexagonal close packing of disks, pi / (2 sqrt 3) = 0.9069.
+ETA_CLOSE_PACKING = math.pi / (2.0 * math.sqrt(3.0))
+
+
+def area_fraction(n: float, sigma: float = 1.0) -> float:
+    """eta = n pi sigma^2 / 4 for a number density n (disks per sigma^2)."""
+    return n * math.pi * sigma * sigma / 4.0
+
+
+def contact_value(eta: float) -> float:
+    """Henderson's contact value of the pair correlation, g(eta) = (1 - 7 eta/16) / (1 - eta)^2."""
+    return (1.0 - 7.0 * eta / 16.0) / ((1.0 - eta) * (1.0 - eta))
+
+
+def compressibility(eta: float) -> float:
+    """Henderson's equation of state Z = p / (n T) = (1 + eta^2/8) / (1 - eta)^2."""
+    return (1.0 + eta * eta / 8.0) / ((1.0 - eta) * (1.0 - eta))
+
+
+def collision_frequency(n: float, T: float, sigma: float = 1.0, m: float = 1.0) -> float:
+    """Enskog collision frequency per disk, nu = 2 n sigma g(eta) sqrt(pi T / m)."""
+    return 2.0 * n * sigma * contact_value(area_fraction(n, sigma)) * math.sqrt(math.pi * T / m)

@@ -128,7 +128,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from piston_cli import hard_disks
+from piston_cli import hard_disks, theory
 from piston_cli.config import RunConfig
 from piston_cli.hard_disks import ETA_CLOSE_PACKING
 from piston_cli.result import RunResult
@@ -160,7 +160,6 @@ WALL_BOUNCE = 1e-10  # l_i / L_acc at which the piston bounces off the wall of a
 CHUNK_SAMPLES = 256  # sample times per solve_ivp call
 CHUNK_SECONDS = 0.2  # wall seconds per solve_ivp call (then the driver polls and reports)
 _RTOL_MIN = 100 * np.finfo(float).eps  # solve_ivp refuses smaller relative tolerances
-_SQRT_PI = math.sqrt(math.pi)
 
 # --------------------------------------------------------------------------------------------
 # Parameters
@@ -227,7 +226,7 @@ def params_from_config(cfg: RunConfig) -> OdeParams:
         m=float(cfg.m),
         Lx=float(cfg.Lx),
         Ly=float(cfg.Ly),
-        A=_SQRT_PI * cfg.sigma * math.sqrt(1.0 / cfg.m),
+        A=theory.A_const(cfg.sigma, cfg.m),
         dissipation=1.0 - cfg.alpha * cfg.alpha,
         sigma_ex=float(cfg.sigma),
         F_res=0.0 if cfg.F2 is None else float(cfg.F2),

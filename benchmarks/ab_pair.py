@@ -104,7 +104,7 @@ def _build(name: str, N: int, eta: float, t_end: float):
     cfg = cfgm.from_dict(dict(N1=N // 2, N2=N - N // 2, alpha=1.0, M="inf", Lx=Lx, Ly=Ly,
                               T1=1.0, T2=1.0, t_end=t_end,
                               record={"per_decade": 10, "t_min": 1e-3}))
-    e = eng_m._Engine(cfg)
+    e = eng_m.Engine(cfg)
     e.load_state(eng_m.prepare(cfg))
     e.rebuild()
     times = np.array([0.0, cfg.t_end])

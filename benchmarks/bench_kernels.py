@@ -36,10 +36,8 @@ from piston_cli.md.engine import _aligned_zeros
 from piston_cli.md import queue as Qm
 
 CALLS = 2_000_000
-#: the kernels timed here inline the engine's (predict, the queue), and numba's cache would not
-#: see a change there (kernel.INLINED_SOURCES): a cached copy of these timers with the old
-#: predict inlined ran against a new cell layout and crashed (a scratch copy, in an experiment
-#: of the tenth round). They compile in seconds, so they are not cached.
+#: the kernels timed here inline the engine's (predict, the queue) from outside md/, whose keyed
+#: cache (md/jit_cache.py) would not cover them: they compile in seconds and are not cached.
 OPTS = dict(K.NO_NRT, cache=False)
 
 

@@ -87,7 +87,7 @@ def bench_rate(name, cfg, repeat):
 
 def engine_for(cfg):
     """An engine with the initial state of cfg loaded and its cells and events built."""
-    eng = engine._Engine(cfg)
+    eng = engine.Engine(cfg)
     eng.load_state(prepare(cfg))
     eng.rebuild()
     return eng

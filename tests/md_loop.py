@@ -13,7 +13,7 @@ def run_loop(data: dict, lookahead: int):
     """The engine of the config ``data`` after its event loop ran to t_end (the sample buffer
     dropped), with Q_LOOKAHEAD = ``lookahead``."""
     cfg = from_dict(data)
-    eng = engine._Engine(cfg)
+    eng = engine.Engine(cfg)
     eng.load_state(engine.prepare(cfg))
     eng.Q[K.Q_LOOKAHEAD] = lookahead
     eng.rebuild()

@@ -165,4 +165,4 @@ def test_more_disks_than_the_engine_indexes_is_a_clear_error_before_any_placemen
     with pytest.raises(ConfigError, match=r"N1 \+ N2 = 2147483648: .* at most 2147483646 disks"):
         engine.prepare(cfg)
     with pytest.raises(ConfigError, match=r"N1 \+ N2 = 2147483648"):
-        engine._Engine(cfg)
+        engine.Engine(cfg)

@@ -11,8 +11,10 @@ import pytest
 
 from piston_cli.config import from_dict
 from piston_cli.md import kernel as K
-from piston_cli.md import precompile
+from piston_cli.md import engine, precompile
 from piston_cli.md.sink import run_in_memory
+
+ARGS = engine.example_loop_args  # the loop's arguments, as a run passes them to precompile
 
 
 def _small_run():
@@ -26,8 +28,8 @@ def cold(monkeypatch):
     """precompile as on a cold cache (this process has the loop already: faked), with no child
     of another test pending."""
     monkeypatch.setattr(precompile, "_pending", {})
-    monkeypatch.setattr(precompile, "_loop", lambda la: types.SimpleNamespace(signatures=[]))
-    monkeypatch.setattr(precompile, "_cached", lambda d: False)
+    monkeypatch.setattr(precompile, "loop_kernel", lambda la: types.SimpleNamespace(signatures=[]))
+    monkeypatch.setattr(precompile, "_cached", lambda la: False)
     monkeypatch.delenv("GRANPISTON_PRECOMPILE", raising=False)
     return precompile
 
@@ -45,14 +47,14 @@ def test_loop_types_are_the_signature_a_run_uses():
     """The second process compiles exactly the signature that a run calls: otherwise the run
     would find no cached loop for its arguments and compile it again."""
     _small_run()
-    assert precompile.loop_types() in K.run_block.signatures
+    assert precompile.loop_types(ARGS()) in K.run_block.signatures
 
 
 def test_cache_check_tells_a_cold_cache_from_a_warm_one(tmp_path):
     _small_run()  # the loop is in this process's cache now
-    assert precompile._cached(K.run_block)
+    assert precompile._cached(False)
     code = ("from piston_cli.md import kernel as K, precompile as p; "
-            "print(p._cached(K.run_block), p._cached(K.run_block_lookahead))")
+            "print(p._cached(False), p._cached(True))")
     out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)),
                          capture_output=True, text=True, check=True).stdout
     assert out.split() == ["False", "False"]
@@ -61,12 +63,12 @@ def test_cache_check_tells_a_cold_cache_from_a_warm_one(tmp_path):
 def test_start_does_nothing_when_the_loop_is_here_or_turned_off(monkeypatch):
     monkeypatch.setattr(precompile, "_pending", {})
     _small_run()
-    precompile.start(False)  # compiled or loaded in this process already
+    precompile.start(False, ARGS)  # compiled or loaded in this process already
     assert precompile._pending == {}
-    monkeypatch.setattr(precompile, "_loop", lambda la: types.SimpleNamespace(signatures=[]))
-    monkeypatch.setattr(precompile, "_cached", lambda d: False)
+    monkeypatch.setattr(precompile, "loop_kernel", lambda la: types.SimpleNamespace(signatures=[]))
+    monkeypatch.setattr(precompile, "_cached", lambda la: False)
     monkeypatch.setenv("GRANPISTON_PRECOMPILE", "0")
-    precompile.start(False)
+    precompile.start(False, ARGS)
     assert precompile._pending == {}
 
 
@@ -79,12 +81,12 @@ _COLD_RUN = textwrap.dedent(
     r = run_in_memory(from_dict(dict(N1=20, N2=20, alpha=0.95, M=20.0, Lx=20.0, Ly=10.0, T1=1.0,
                                      T2=1.0, t_end=20.0, seed=3)))[0]
     import gc
-    from piston_cli.md import precompile
+    from piston_cli.md import engine, precompile
     st = K.run_block.stats
     print(json.dumps(dict(hits=sum(st.cache_hits.values()), misses=sum(st.cache_misses.values()),
                           collisions=r.collisions, gc=gc.isenabled(),
-                          predict=[str(s) for s in K._predict_call.signatures],
-                          predict_child=str(precompile.predict_call_types()))))
+                          predict=[str(s) for s in K.predict_call.signatures],
+                          predict_child=str(precompile.predict_call_types(engine.example_loop_args())))))
     """
 )
 
@@ -117,14 +119,14 @@ def test_the_collector_is_paused_only_while_compiling(cold, tmp_path, monkeypatc
     from piston_cli.md import engine
 
     seen = []
-    monkeypatch.setattr(precompile, "compile_callees", lambda: seen.append(gc.isenabled()))
-    monkeypatch.setattr(precompile, "compile_after_loop", lambda: seen.append(gc.isenabled()))
+    monkeypatch.setattr(precompile, "compile_callees", lambda a: seen.append(gc.isenabled()))
+    monkeypatch.setattr(precompile, "compile_after_loop", lambda a: seen.append(gc.isenabled()))
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     assert gc.isenabled()
-    precompile.start(False)
+    precompile.start(False, ARGS)
     assert seen == [False] and gc.isenabled()
     polls = iter([False, True])  # go on for the after-loop compile, then stop the wait
-    assert not precompile.wait(False, stop=lambda: next(polls))
+    assert not precompile.wait(False, ARGS, stop=lambda: next(polls))
     assert seen == [False, False] and gc.isenabled()
 
     def refuse(cfg):
@@ -158,21 +160,21 @@ def test_gc_paused_restores_the_collector_as_it_was():
 def test_only_a_cold_start_calls_on_cold(cold, tmp_path, monkeypatch):
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     calls = []
-    precompile.start(False, on_cold=lambda: calls.append(1))
+    precompile.start(False, ARGS, on_cold=lambda: calls.append(1))
     assert calls == [1]
-    precompile.start(False, on_cold=lambda: calls.append(2))  # already started: nothing
+    precompile.start(False, ARGS, on_cold=lambda: calls.append(2))  # already started: nothing
     assert calls == [1]
-    assert not precompile.wait(False, stop=lambda: True)
-    monkeypatch.setattr(precompile, "_cached", lambda d: True)  # a warm cache: nothing
-    precompile.start(False, on_cold=lambda: calls.append(3))
+    assert not precompile.wait(False, ARGS, stop=lambda: True)
+    monkeypatch.setattr(precompile, "_cached", lambda la: True)  # a warm cache: nothing
+    precompile.start(False, ARGS, on_cold=lambda: calls.append(3))
     assert calls == [1] and precompile._pending == {}
 
 
 def test_a_failed_second_process_is_reported_and_the_run_goes_on(cold, monkeypatch, capsys):
-    monkeypatch.setattr(precompile, "__name__", "piston_cli.md.no_such_module")
-    precompile.start(True)
+    monkeypatch.setattr(precompile, "CHILD_MODULE", "piston_cli.md.no_such_module")
+    precompile.start(True, ARGS)
     assert True in precompile._pending
-    assert precompile.wait(True)
+    assert precompile.wait(True, ARGS)
     err = capsys.readouterr().err
     assert "compiling the event loop in a second process failed" in err and "no_such_module" in err
     assert err.count("\n") == 1
@@ -183,9 +185,9 @@ def test_a_stop_while_waiting_stops_the_second_process(cold, tmp_path, monkeypat
     """A Ctrl-C during the wait: the child (in a session of its own, so the terminal's signal
     does not reach it) is stopped at once, and wait says so instead of compiling."""
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    precompile.start(False)
+    precompile.start(False, ARGS)
     proc = precompile._pending[False][0]
-    assert not precompile.wait(False, stop=lambda: True)
+    assert not precompile.wait(False, ARGS, stop=lambda: True)
     assert proc.returncode is not None and proc.returncode < 0  # killed, not finished
     assert capsys.readouterr().err == ""
     assert precompile._pending == {}
@@ -195,7 +197,7 @@ def test_the_second_process_ends_with_the_run(cold, tmp_path, monkeypatch):
     """The child's stdin is a pipe from the run: when the run is gone (here: the pipe closed, as
     at a kill -9), the child exits instead of compiling on."""
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    precompile.start(False)
+    precompile.start(False, ARGS)
     proc, err = precompile._pending.pop(False)
     proc.stdin.close()
     assert proc.wait(timeout=30) == 3
@@ -210,7 +212,7 @@ def test_a_run_stopped_while_its_loop_compiles_ends_interrupted_and_resumable(tm
     cfg = from_dict(dict(N1=20, N2=20, alpha=0.95, M=20.0, Lx=20.0, Ly=10.0, T1=1.0, T2=1.0,
                          t_end=20.0, seed=3))
     real_wait = precompile.wait
-    monkeypatch.setattr(precompile, "wait", lambda la, stop=None: not (stop is not None and stop()))
+    monkeypatch.setattr(precompile, "wait", lambda la, args, stop=None: not (stop is not None and stop()))
     control = RunControl()
     control.request_stop("SIGINT")
     res, _ = run_in_memory(cfg, checkpoint_dir=tmp_path, control=control)

@@ -210,27 +210,6 @@ def test_rescan_that_finds_a_lower_pending_time_moves_the_block_up():
     assert Q.queue_top(hh, hb) == (a + 1, 0.5)
 
 
-@pytest.mark.parametrize("module", ["kernel", "queue"])
-def test_kernel_records_the_sources_it_inlines(module):
-    """kernel.py (queue.py) must change whenever a module inlined into its cached kernels
-    changes, or numba would load a stale compiled loop (its cache only checks the defining
-    file's timestamp)."""
-    import hashlib
-    import importlib
-    from pathlib import Path
-
-    mod = importlib.import_module(f"piston_cli.md.{module}")
-    here = Path(mod.__file__).parent
-    table = mod.INLINED_SOURCES
-    now = {f: hashlib.sha256((here / f).read_bytes()).hexdigest()[:16] for f in table}
-    assert now == table, f"update {module}.INLINED_SOURCES to {now}"
-    # and the table covers every piston_cli.md module it imports from
-    src = (here / f"{module}.py").read_text()
-    imported = {line.split()[1].rsplit(".", 1)[1] + ".py" for line in src.splitlines()
-                if line.startswith("from piston_cli.md.")}
-    assert imported == set(table)
-
-
 def test_prefetch_intrinsic_emits_llvm_prefetch_and_changes_nothing():
     from numba import njit
 

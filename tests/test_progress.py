@@ -41,7 +41,7 @@ def test_a_cold_first_run_at_a_terminal_says_why_it_waits(tmp_path, monkeypatch)
     from piston_cli.config import from_dict
     from piston_cli.md import precompile
 
-    monkeypatch.setattr(precompile, "start", lambda la, on_cold=None: on_cold and on_cold())
+    monkeypatch.setattr(precompile, "start", lambda la, args, on_cold=None: on_cold and on_cold())
     cfg = from_dict(dict(model="md", N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0,
                          T2=1.0, t_end=5.0, seed=1))
     notice = "compiling the kernels"

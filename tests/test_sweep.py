@@ -254,7 +254,7 @@ def test_interrupted_md_run_is_resumed_from_its_checkpoint(tmp_path, monkeypatch
 
     # the SIGINT comes from inside the run (after its 5th block), not from a wall-clock timer,
     # so the test does not depend on how fast the engine is
-    real_block = engine._Engine.run_block
+    real_block = engine.Engine.run_block
     calls = [0]
 
     def block_then_sigint(self, *a):
@@ -271,10 +271,10 @@ def test_interrupted_md_run_is_resumed_from_its_checkpoint(tmp_path, monkeypatch
     cfg = from_dict(__import__("tomllib").loads(spec.config_toml))
     sw.warm_worker()
     monkeypatch.setattr(engine, "BLOCK_SECONDS", 1e-3)
-    monkeypatch.setattr(engine._Engine, "run_block", block_then_sigint)
+    monkeypatch.setattr(engine.Engine, "run_block", block_then_sigint)
     with pytest.raises(RunInterrupted):
         runner.run(cfg, out / spec.file, quiet=True, checkpoint_every=0.0)
-    monkeypatch.setattr(engine._Engine, "run_block", real_block)
+    monkeypatch.setattr(engine.Engine, "run_block", real_block)
     assert calls[0] >= 5
     assert sw.file_status(out / spec.file)[0] == "interrupted"
     assert (out / (spec.file + ".ckpt")).exists()

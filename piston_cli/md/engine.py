@@ -119,7 +119,7 @@ def sync_interval(cfg: RunConfig) -> int:
     return int(max(SYNC_EVENTS_MIN, SYNC_EVENTS_PER_DISK * (cfg.N1 + cfg.N2)))
 
 
-#: the cell lists' heads are int32 (see _Engine.__init__)
+#: the cell lists' heads are int32 (see Engine.__init__)
 MAX_DISKS = 2**31 - 2
 
 #: mean number of disks per cell aimed at (cells are never smaller than sigma)
@@ -191,7 +191,7 @@ def _aligned_zeros(n: int, cols: int = 0, dtype=np.float64) -> np.ndarray:
     return a.reshape(n, cols) if cols > 0 else a
 
 
-class _Engine:
+class Engine:
     """The arrays of one run and the operations on them (thin wrappers around the kernels)."""
 
     def __init__(self, cfg: RunConfig):
@@ -363,9 +363,11 @@ class _Engine:
     def run_block(self, times, snaps, budget: int) -> int:
         # the large-N loop (its prefetch pipeline) is a separate compilation (kernel._specialised)
         lookahead = bool(self.Q[K.Q_LOOKAHEAD])
-        precompile.wait(lookahead)  # on a cold cache: the loop compiled by a second process
+        precompile.wait(lookahead, example_loop_args)  # on a cold cache: compiled by a second process
         loop = K.run_block_lookahead if lookahead else K.run_block
-        return int(loop(*self.loop_args(times, snaps, budget)))
+        status = int(loop(*self.loop_args(times, snaps, budget)))
+        precompile.mark_compiled(lookahead)
+        return status
 
     def positions(self, t_abs: float):
         N = self.N
@@ -423,7 +425,15 @@ def prepare(cfg: RunConfig, on_compile=None) -> MdState:
 
 
 def _start_loop_compile(cfg: RunConfig, on_compile=None) -> None:
-    precompile.start(cfg.N1 + cfg.N2 > K.LOOKAHEAD_N, on_compile)
+    precompile.start(cfg.N1 + cfg.N2 > K.LOOKAHEAD_N, example_loop_args, on_compile)
+
+
+def example_loop_args() -> tuple:
+    """The event loop's arguments from a tiny engine: their numba types, which do not depend on
+    the number of disks, are what precompile.py compiles ahead of a run."""
+    cfg = _config.from_dict(dict(N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0, T2=1.0,
+                                 t_end=5.0))
+    return Engine(cfg).loop_args(np.zeros(1), np.zeros(0), 1)
 
 
 def _check_size(cfg: RunConfig) -> None:
@@ -451,7 +461,7 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
     checkpoint_path = Path(checkpoint_path)
     times = np.ascontiguousarray(np.asarray(times, dtype=np.float64))
     snaps = np.ascontiguousarray(np.asarray(cfg.record.snapshots, dtype=np.float64))
-    eng = _Engine(cfg)
+    eng = Engine(cfg)
     if resume:
         arrays, header = read_checkpoint(checkpoint_path)
         if header.get("config") != _config.to_toml(cfg):
@@ -490,7 +500,7 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
 
     # on a cold cache, the loop compiled by a second process (precompile.py): a stop asked for
     # meanwhile ends the run here, without compiling the loop
-    if not precompile.wait(bool(eng.Q[K.Q_LOOKAHEAD]), lambda: control.stop_requested):
+    if not precompile.wait(bool(eng.Q[K.Q_LOOKAHEAD]), example_loop_args, lambda: control.stop_requested):
         return interrupted()
     while True:
         c0 = time.monotonic()
@@ -526,7 +536,7 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
             return interrupted()
 
 
-def _attrs(eng: _Engine, writer, reason: str) -> None:
+def _attrs(eng: Engine, writer, reason: str) -> None:
     I = eng.I
     writer.set_attrs(
         md_events=int(I[K.I_EVENTS]),
@@ -544,7 +554,7 @@ def _attrs(eng: _Engine, writer, reason: str) -> None:
     )
 
 
-def _finish(eng: _Engine, status: int, writer, wall0: float) -> MdResult:
+def _finish(eng: Engine, status: int, writer, wall0: float) -> MdResult:
     reason = _STATUS_REASON[status]
     S, I = eng.S, eng.I
     if status != K.ST_END:
@@ -578,7 +588,7 @@ def _finish(eng: _Engine, status: int, writer, wall0: float) -> MdResult:
     return _result(eng, reason, wall0, stall=status == K.ST_STALL)
 
 
-def _result(eng: _Engine, reason: str, wall0: float, stall: bool = False) -> MdResult:
+def _result(eng: Engine, reason: str, wall0: float, stall: bool = False) -> MdResult:
     I = eng.I
     t = eng.t_now
     X, V = eng.piston(t)

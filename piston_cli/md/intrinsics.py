@@ -37,9 +37,8 @@ same tree over 32 doubles, for the blocks of 32 above 2**18 particles (thirteent
 1e6 +4.2 / -1.1 / -2.0 / +8.9 % in four sets of 3-4 fresh processes, the same states; until
 then those blocks were rescanned by the loop).
 
-This module is inlined into the cached kernels of kernel.py and queue.py, whose caches do not
-see changes here: after editing it, update ``INLINED_SOURCES`` in both (tests/test_md_queue.py
-prints the new tables).
+This module is inlined into the cached kernels of kernel.py and queue.py; the cache directory is
+keyed by every source of md/ (jit_cache.py), so an edit here recompiles them.
 """
 
 from __future__ import annotations

@@ -30,7 +30,7 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
   leaving the zone, and its reaching a wall. Disk events never involve the moving piston. When V
   changes only the zone is re-scanned, not all N disks. A fixed piston (M = inf) is a wall in
   the disks' own predictions and has no event. The piston's code (its event, its re-prediction,
-  the check of a disk in its zone) is called from the loop, not inlined (``_piston_event``): a
+  the check of a disk in its zone) is called from the loop, not inlined (``piston_event``): a
   piston event is rare, and its inlined copies were a third of the loop's compile.
 * Times are relative to a base time (``S_TBASE``, absolute) that is moved at sync points, so
   precision follows the local time scale over 1e12 time units.
@@ -102,18 +102,6 @@ def _specialised(pyfunc, name, **constants):
     f.__doc__ = pyfunc.__doc__
     return njit(**NO_NRT)(f)
 
-
-#: numba's cache checks only the timestamp of the file that defines a cached function, not of
-#: the modules whose functions are inlined into it: after a change to one of those, the old
-#: compiled loop would be loaded from the cache (it happened: a new queue layout ran with the
-#: old loop and crashed). Their hashes are recorded here, so changing them changes this file
-#: too; tests/test_md_queue.py fails until this table is updated.
-INLINED_SOURCES = {
-    "intrinsics.py": "1f951349a6fe9ba4",
-    "queue.py": "950033589fd5eda1",
-    "rules.py": "8a89ebd7098d954f",
-    "simd.py": "72beee2b03aecb21",
-}
 
 # ---- per-disk float columns D[i, :] (one 64-byte line: what a neighbour scan reads is here,
 #      including the cell-list link LNK and the collision counter CNT, integers stored as
@@ -648,7 +636,7 @@ def _contact_time(i, t, X, V, D, G, P):
 
 
 @njit(**NO_NRT)
-def _set_zone(S, P, Q, I):
+def set_zone(S, P, Q, I):
     """Zone columns of each side's grid: those a disk can touch the piston from while the piston
     stays within P_ZONE of the zone centre S_XZ."""
     eps = 1e-9 * P[P_SIGMA]
@@ -666,7 +654,7 @@ def _set_zone(S, P, Q, I):
 def piston_full(t, D, DI, G, et, EI, head, P, Q, S, I):
     """Re-predict the piston's event from scratch (its zone, walls and zone disks) at time t;
     the caller restores the queue (queue_update of particle N). Called, not inlined (see
-    _piston_event)."""
+    piston_event)."""
     N = Q[Q_N]
     if Q[Q_FIXED] != 0:
         et[N] = INF
@@ -723,7 +711,7 @@ def _in_zone(i, G, P, I):
 def _piston_check(i, t, D, G, et, EI, P, Q, S, I):
     """After disk i changed (at time t): make it the piston's event if it hits first (the
     caller restores the queue for particle N). Returns True if the piston's event changed.
-    Called, not inlined (see _piston_event), and only for a disk in the zone: its callers test
+    Called, not inlined (see piston_event), and only for a disk in the zone: its callers test
     that first (_in_zone, or run_tick with the disk's column at hand), so that a disk outside it
     costs no call."""
     X, V = _piston_at(t, S, P)
@@ -807,9 +795,9 @@ def rebuild(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     buf = stack_i64(40)  # SCAN_BUF_SIZE
     buf[BUF_CELL] = -1
     for i in range(N):
-        _predict_call(i, t, -1, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
+        predict_call(i, t, -1, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
     S[S_XZ] = _piston_at(t, S, P)[0]
-    _set_zone(S, P, Q, I)
+    set_zone(S, P, Q, I)
     piston_full(t, D, DI, G, et, EI, head, P, Q, S, I)
     queue_build(et, hh, hb, bt)
 
@@ -863,7 +851,7 @@ def record_sample(t_abs, outt, out, outi, P, Q, S, I):
 
 
 @njit(**NO_NRT)
-def _stop_check(S, P, Q, I):
+def stop_check(S, P, Q, I):
     """Wall-distance and temperature-ratio stop conditions on the current state (called, not
     inlined: at most once per sample, per piston event or per TRATIO_CHECK_EVENTS events)."""
     if P[P_WALL_DIST] > 0.0:
@@ -951,7 +939,7 @@ def _hit_piston(i, t, D, G, P, Q, S, I):
 
 
 @njit(**NO_NRT)
-def _piston_event(te, D, G, EI, P, Q, S, I):
+def piston_event(te, D, G, EI, P, Q, S, I):
     """The moving piston's own event at te (a disk, a wall or its zone's edge); returns the disk
     it hit, to re-predict, or -1. The caller re-predicts the piston (piston_full).
 
@@ -978,7 +966,7 @@ def _piston_event(te, D, G, EI, P, Q, S, I):
         S[S_X] = min(max(S[S_X], 0.0), P[P_LX])
     elif typ == EV_ZONE:
         S[S_XZ] = S[S_X]
-        _set_zone(S, P, Q, I)
+        set_zone(S, P, Q, I)
     return -1
 
 
@@ -1341,7 +1329,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                     I[I_ISAMPLE] += 1
                     if I[I_ISAMPLE] >= ntimes:
                         return ST_END
-                    st = _stop_check(S, P, Q, I)
+                    st = stop_check(S, P, Q, I)
                     if st >= 0:
                         S[S_TSTOP] = tbase + S[S_T]
                         return st
@@ -1375,7 +1363,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         piston_moved = False  # the piston's event time changed: restore the queue for it
         if top == N:
             rescan_piston = True
-            p1 = _piston_event(te, D, G, EI, P, Q, S, I)
+            p1 = piston_event(te, D, G, EI, P, Q, S, I)
         else:
             i = top
             typ = EI[ux(i * NG + ETYPE)]
@@ -1495,12 +1483,12 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
 
         # ---- stops that can happen at any event
         if rescan_piston and P[P_WALL_DIST] > 0.0:
-            st = _stop_check(S, P, Q, I)
+            st = stop_check(S, P, Q, I)
             if st >= 0:
                 S[S_TSTOP] = tbase + te
                 return st
         if P[P_TRATIO] > 0.0 and (I[I_EVENTS] & (TRATIO_CHECK_EVENTS - 1)) == 0:
-            st = _stop_check(S, P, Q, I)
+            st = stop_check(S, P, Q, I)
             if st >= 0:
                 S[S_TSTOP] = tbase + te
                 return st
@@ -1516,7 +1504,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
 #: predict as a function of its own for rebuild (N calls per sync, the call costs nothing
 #: there): inlined, it was a second copy of the whole prediction to compile (-1.1 s). Copies
 #: under names of their own (_specialised) get cache files of their own.
-_predict_call = _specialised(predict.py_func, "_predict_call")
+predict_call = _specialised(predict.py_func, "predict_call")
 run_block = _specialised(_run_block, "run_block")
 run_block_lookahead = _specialised(_run_block, "run_block_lookahead", LOOKAHEAD=True)
 

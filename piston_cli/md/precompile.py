@@ -44,13 +44,20 @@ from typing import NoReturn
 
 import numpy as np
 
-from . import kernel as K
+from piston_cli.md import jit_cache
+from piston_cli.md import kernel as K
+
+#: the module that the second process runs (python -m): it builds the loop's arguments from a
+#: tiny engine, which this module does not import (the engine imports it)
+CHILD_MODULE = __name__.rsplit(".", 1)[0] + ".compile_child"
 
 #: the second process of each loop variant (True: run_block_lookahead), until waited for, with
 #: the temporary file that takes its stderr
 _pending: dict[bool, tuple[subprocess.Popen, object]] = {}
 #: one thread at a time starts or waits (a Dask worker may run tasks in threads)
 _lock = threading.Lock()
+#: the loop variants this process has marked compiled (mark_compiled)
+_marked: set[bool] = set()
 #: how long a run waits for the second process before compiling the loop itself
 WAIT_SECONDS = 600.0
 
@@ -73,32 +80,44 @@ def gc_paused():
             gc.enable()
 
 
-def _loop(lookahead: bool):
+def loop_kernel(lookahead: bool):
     return K.run_block_lookahead if lookahead else K.run_block
 
 
-def _cached(dispatcher) -> bool:
-    """Whether dispatcher's on-disk cache has a fresh index with entries (numba drops an index
-    whose source stamp is not the source file's). This reads numba's private cache layout; on
-    any surprise it answers True, so that no second process starts."""
-    try:
-        return bool(dispatcher._cache._cache_file._load_index())
-    except Exception:  # noqa: BLE001 (a private API: any failure means "do nothing")
-        return True
+def _marker(lookahead: bool) -> str:
+    return "run_block_lookahead" if lookahead else "run_block"
 
 
-def start(lookahead: bool, on_cold=None) -> None:
+def _cached(lookahead: bool) -> bool:
+    """Whether this source tree's kernel cache (jit_cache.py) holds the loop variant: marked by
+    the second process after its compile and by a run after its first block of events. A marker
+    whose cache files numba then rejects (a source's timestamp changed) costs only the run's own
+    compile of the loop."""
+    return jit_cache.is_ready(_marker(lookahead))
+
+
+def mark_compiled(lookahead: bool) -> None:
+    """Record that the loop variant is compiled (and so cached): a run calls this after its first
+    block of events (once per process and variant)."""
+    if lookahead not in _marked:
+        _marked.add(lookahead)
+        if not jit_cache.is_ready(_marker(lookahead)):
+            jit_cache.mark_ready(_marker(lookahead))
+
+
+def start(lookahead: bool, loop_args, on_cold=None) -> None:
     """Start compiling the event loop (the large-N variant if ``lookahead``) in a second process,
-    if this process has not got it yet and the on-disk cache has no fresh index for it.
-    ``on_cold``: called (no arguments) when that is so, before this process's own compiles
-    (the CLI tells a user at a terminal why the first run takes a while)."""
+    if this process has not got it yet and the kernel cache has not got it either. ``loop_args``:
+    a callable returning the loop's arguments as a run passes them (their types are what is
+    compiled). ``on_cold``: called (no arguments) when that is so, before this process's own
+    compiles (the CLI tells a user at a terminal why the first run takes a while)."""
     if os.environ.get("GRANPISTON_PRECOMPILE", "1") == "0":
         return
     with _lock:
         if lookahead in _pending:
             return
-        loop = _loop(lookahead)
-        if loop.signatures or _cached(loop):
+        loop = loop_kernel(lookahead)
+        if loop.signatures or _cached(lookahead):
             return
         # the child imports this very package (also a renamed copy, as in benchmarks/ab_pair.py):
         # this process's sys.path, and -P so that the child's working directory does not come
@@ -110,7 +129,7 @@ def start(lookahead: bool, on_cold=None) -> None:
         try:
             err = tempfile.TemporaryFile()
             proc = subprocess.Popen(
-                [sys.executable, "-P", "-m", __name__, "1" if lookahead else "0"], env=env,
+                [sys.executable, "-P", "-m", CHILD_MODULE, "1" if lookahead else "0"], env=env,
                 stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=err,
                 start_new_session=True)
         except Exception:  # noqa: BLE001 (no second process: the run compiles the loop itself)
@@ -119,12 +138,13 @@ def start(lookahead: bool, on_cold=None) -> None:
     if on_cold is not None:
         on_cold()
     with gc_paused():
-        compile_callees()
+        compile_callees(loop_args())
 
 
-def wait(lookahead: bool, stop=None) -> bool:
+def wait(lookahead: bool, loop_args, stop=None) -> bool:
     """Wait for the second process of this loop variant, if one was started (at most
-    WAIT_SECONDS; then it is stopped and the run compiles the loop itself). ``stop``: a
+    WAIT_SECONDS; then it is stopped and the run compiles the loop itself). ``loop_args``: as
+    for :func:`start`. ``stop``: a
     callable polled while waiting; when it returns True the child is stopped and wait returns
     False (the run stops without the loop). Returns True otherwise."""
     if lookahead not in _pending:  # the usual case, once per block of events: no lock
@@ -137,7 +157,7 @@ def wait(lookahead: bool, stop=None) -> bool:
         if proc.poll() is None and not (stop is not None and stop()):
             try:
                 with gc_paused():
-                    compile_after_loop()
+                    compile_after_loop(loop_args())
             except Exception:  # noqa: BLE001 (not needed now: the run compiles them when called)
                 pass
         t_end = time.monotonic() + WAIT_SECONDS
@@ -183,29 +203,18 @@ def _stop_pending() -> None:
     _pending.clear()
 
 
-def _loop_args() -> tuple:
-    """The event loop's arguments as an engine passes them, from a tiny engine (their numba
-    types do not depend on the number of disks)."""
-    from ..config import from_dict
-    from .engine import _Engine
-
-    cfg = from_dict(dict(N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0, T2=1.0,
-                         t_end=5.0))
-    return _Engine(cfg).loop_args(np.zeros(1), np.zeros(0), 1)
-
-
 def _types(args) -> tuple:
     from numba import typeof
 
     return tuple(typeof(a) for a in args)
 
 
-def loop_types() -> tuple:
-    """The numba argument types of the event loop as an engine calls it."""
-    return _types(_loop_args())
+def loop_types(args) -> tuple:
+    """The numba argument types of the event loop called with ``args``."""
+    return _types(args)
 
 
-def compile_callees() -> None:
+def compile_callees(a: tuple) -> None:
     """Compile (or load) the kernels that the event loop calls, in the order its type inference
     meets them: record_sample, the stop check, run_tick (with the queue update and piston check
     it calls), the piston's event and its re-prediction, the zone. Done by the run right after
@@ -213,74 +222,41 @@ def compile_callees() -> None:
     this process, compile_predict) and then spends ~7 s importing, inlining and renaming (SSA)
     run_block's IR before its type inference needs these: it then loads them from the cache
     instead of compiling them (~10 s off the compile's critical path; a kernel not ready in
-    time is compiled by both)."""
-    a = _loop_args()
+    time is compiled by both). ``a``: the loop's arguments."""
     D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I = a[:16]
     outt, out, outi = a[18:21]
     K.record_sample.compile(_types((0.0, outt, out, outi, P, Q, S, I)))
-    K._stop_check.compile(_types((S, P, Q, I)))
+    K.stop_check.compile(_types((S, P, Q, I)))
     K.run_tick.compile(_types(a[:16]))
-    K._piston_event.compile(_types((0.0, D, G, EI, P, Q, S, I)))
+    K.piston_event.compile(_types((0.0, D, G, EI, P, Q, S, I)))
     K.piston_full.compile(_types((0.0, D, DI, G, et, EI, head, P, Q, S, I)))
-    K._set_zone.compile(_types((S, P, Q, I)))
+    K.set_zone.compile(_types((S, P, Q, I)))
 
 
-def compile_after_loop() -> None:
+def compile_after_loop(a: tuple) -> None:
     """Compile (or load) what a run calls only after its first block of events: the positions
     of a snapshot and the final advance of all disks. Done while the run waits for the second
-    process, instead of after the loop."""
-    a = _loop_args()
+    process, instead of after the loop. ``a``: the loop's arguments."""
     D, P, Q, S = a[0], a[12], a[13], a[14]
     x = np.zeros(1)
     K.positions_at.compile(_types((0.0, D, S, Q, x, x, x, x)))
     K.advance_all.compile(_types((D, P, Q, S)))
 
 
-def predict_call_types() -> tuple:
-    """The numba types of rebuild's call of _predict_call: a disk's index, the time, the
+def predict_call_types(a: tuple) -> tuple:
+    """The numba types of rebuild's call of predict_call: a disk's index, the time, the
     literal -1 (no crossing direction), which numba types as Literal[int](-1), the scan's stack
-    buffer, then the arrays."""
+    buffer, then the arrays; ``a``: the loop's arguments."""
     from numba import types
 
-    a = _loop_args()
     D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I = a[:16]
     buf = types.Array(types.int64, 1, "C")  # rebuild's stack buffer
     return (types.int64, types.float64, types.literal(-1), buf) + _types(
         (D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I))
 
 
-def compile_predict() -> None:
-    """Compile (or load) the prediction that rebuild calls (_predict_call): the second process's
+def compile_predict(a: tuple) -> None:
+    """Compile (or load) the prediction that rebuild calls (predict_call): the second process's
     first job (~4 s), done while the run compiles the loop's callees; the run's rebuild, ~8 s
     later, loads it from the cache."""
-    K._predict_call.compile(predict_call_types())
-
-
-def _exit_with_parent() -> None:
-    """The child's watchdog: its stdin is a pipe from the run, which reaches end of file when the
-    run ends, however it ends (kill -9 included); the compile is then of no use to anyone."""
-    # the raw descriptor, not sys.stdin: a daemon thread blocked in a buffered read holds the
-    # buffer's lock, and the interpreter's shutdown then aborts on it (seen: exit -6)
-    try:
-        while os.read(0, 1 << 16):
-            pass
-    finally:
-        os._exit(3)
-
-
-def main(argv: list[str]) -> NoReturn:
-    """The second process: compile, then exit at once (status 0), or with status 3 when the run
-    is gone (_exit_with_parent)."""
-    lookahead = argv[:1] == ["1"]
-    threading.Thread(target=_exit_with_parent, daemon=True).start()
-    gc.disable()  # see gc_paused; this process ends when the compile does
-    compile_predict()
-    _loop(lookahead).compile(loop_types())
-    # the cache files are written (atomically, numba renames them); end now: the interpreter's
-    # teardown of the compiler's objects took ~1.3 s, and the run waits for this exit
-    sys.stderr.flush()
-    os._exit(0)
-
-
-if __name__ == "__main__":
-    main(sys.argv[1:])
+    K.predict_call.compile(predict_call_types(a))

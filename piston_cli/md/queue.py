@@ -31,10 +31,8 @@ index multiplied by a stride read from memory).
 Ties are broken by position (the lower particle index in a block scan, the heap's own order
 between blocks), so the order of events is a function of the state: runs are reproducible.
 
-This module is inlined into the cached kernels of kernel.py, whose cache does not see changes
-here: after editing it, update ``kernel.INLINED_SOURCES`` (tests/test_md_queue.py prints the
-new table). Its own cached kernels (queue_build, and kernel.py's called copy of queue_update)
-inline intrinsics.py in turn: ``INLINED_SOURCES`` below records its hash likewise.
+This module is inlined into the cached kernels of kernel.py; the cache directory is keyed by every
+source of md/ (jit_cache.py), so an edit here recompiles them.
 """
 
 from __future__ import annotations
@@ -47,11 +45,6 @@ from numba import njit
 from piston_cli.md.intrinsics import first_min16, first_min32, float_bits, int_bits, prefetch, ux
 
 INF = math.inf
-
-#: the hashes of the modules inlined into this module's cached kernels (see kernel.py's table)
-INLINED_SOURCES = {
-    "intrinsics.py": "1f951349a6fe9ba4",
-}
 
 #: options of these kernels: no allocation, hence no reference counting (kernel.NO_NRT)
 _OPTS = dict(cache=True, error_model="numpy", _nrt=False)

@@ -6,9 +6,8 @@ call them directly against the formulas.
 
 Units: lengths in sigma, masses in m, k_B = 1 (but every function takes sigma and m explicitly).
 
-This module is inlined into the cached kernels of kernel.py, whose cache does not see changes
-here: after editing it, update ``kernel.INLINED_SOURCES`` (tests/test_md_queue.py prints the
-new table).
+This module is inlined into the cached kernels of kernel.py; the cache directory is keyed by every
+source of md/ (jit_cache.py), so an edit here recompiles them.
 """
 
 from __future__ import annotations

@@ -28,7 +28,7 @@ the result is the same (up to the order of exact ties).
 
 Layout: this module reads D's rows as kernel.py lays them out (ROW_LAYOUT: RX, RY, VX, VY, TL
 and the row length ND), which kernel.py checks at import. It is inlined into kernel.py's cached
-kernels, whose cache does not see changes here: kernel.INLINED_SOURCES records its hash.
+kernels (their cache is keyed by every source of md/: jit_cache.py).
 
 Units: lengths in sigma, times in the time unit of the state (as rules.py).
 """

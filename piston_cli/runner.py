@@ -136,18 +136,13 @@ class RunSummary:
 
 def _stored_config(out: Path) -> tuple[str, str, float]:
     """(config TOML, status, wall seconds of the sessions so far) of an existing output."""
-    import h5py
+    from piston_cli.io.h5md import read_header
 
     try:
-        with h5py.File(out, "r") as f:
-            p = f["parameters"].attrs
-            cfg = p["config"]
-            status = p.get("status", "")
-            wall = float(p.get("wall_seconds", 0.0))
-    except (OSError, KeyError) as exc:
+        h = read_header(out)
+    except OutputError as exc:
         raise OutputError(f"{out}: not a granpiston output that can be resumed ({exc})") from None
-    decode = lambda v: v.decode() if isinstance(v, bytes) else str(v)
-    return decode(cfg), decode(status), wall
+    return h.config, h.status, h.wall_seconds
 
 
 def _config_difference(a: str, b: str) -> str:

@@ -534,3 +534,20 @@ def test_short_runs_get_small_chunks(tmp_path):
         assert np.array_equal(d.obs["left/temperature"], 2 * np.arange(100.0))
         sizes[expected] = path.stat().st_size
     assert sizes[100] < sizes[None] / 4
+
+
+def test_read_header_is_the_one_reader_of_status_and_config(tmp_path):
+    from piston_cli.io.h5md import read_header
+
+    path = tmp_path / "h.h5"
+    with _writer(path) as w:
+        w.append(_times(0, 5), _values(MD_OBS, 0, 5))
+        w.set_attrs(wall_seconds=2.5)
+        w.close("completed", "t_end")
+    h = read_header(path)
+    assert (h.config, h.status, h.stop_reason, h.wall_seconds) == (CONFIG, "completed", "t_end", 2.5)
+    for bad in (tmp_path / "nope.h5", tmp_path / "x.txt"):
+        if bad.suffix == ".txt":
+            bad.write_text("not hdf5")
+        with pytest.raises(OutputError):
+            read_header(bad)

@@ -83,14 +83,13 @@ def run_path(cfg: RunConfig, data_dir: str | Path, name: str) -> Path:
 
 
 def _status(path: Path) -> str:
-    import h5py
+    from piston_cli.errors import OutputError
+    from piston_cli.io.h5md import read_header
 
     try:
-        with h5py.File(path, "r") as f:
-            s = f["parameters"].attrs.get("status", "")
-    except (OSError, KeyError):
+        return read_header(path).status
+    except OutputError:
         return "unreadable"
-    return s.decode() if isinstance(s, bytes) else str(s)
 
 
 def ensure_run(cfg: RunConfig, data_dir: str | Path, name: str, log: Log = print) -> Path:

@@ -46,6 +46,8 @@ from piston_cli.io.commit_file import CommitFile
 __all__ = [
     "H5MDWriter",
     "RunData",
+    "RunHeader",
+    "read_header",
     "read_run",
     "is_h5md",
     "STATUSES",
@@ -547,6 +549,38 @@ def is_h5md(path) -> bool:
             return isinstance(g, h5py.Group) and "version" in g.attrs
     except (OSError, ValueError):
         return False
+
+
+@dataclass(frozen=True)
+class RunHeader:
+    """What /parameters says of a run, without its series: the resolved configuration (TOML),
+    the status ("running" | "completed" | "interrupted" | "failed"; "" if never set), the stop
+    reason and the wall seconds of its sessions so far."""
+
+    config: str
+    status: str
+    stop_reason: str
+    wall_seconds: float
+
+
+def read_header(path) -> RunHeader:
+    """The header of a run file; raises OutputError if it is missing or has no /parameters
+    with a configuration (not HDF5, damaged, not a granpiston file). The one reader of a run's
+    status and configuration for the runner, the sweep and the figures."""
+    p = Path(path)
+    if not p.is_file():
+        raise OutputError(f"{p}: no such file")
+    try:
+        with h5py.File(p, "r") as f:
+            a = f["parameters"].attrs
+            if "config" not in a:
+                raise KeyError("no stored configuration")
+            text = lambda key: "" if a.get(key) is None else str(_decode(a.get(key)))
+            return RunHeader(config=text("config"), status=text("status"),
+                             stop_reason=text("stop_reason"),
+                             wall_seconds=float(a.get("wall_seconds", 0.0)))
+    except (OSError, KeyError, TypeError, ValueError) as exc:
+        raise OutputError(f"{p}: no readable granpiston parameters ({exc})") from None
 
 
 def read_run(path) -> RunData:

@@ -8,7 +8,7 @@ then each part of an event is called 2 million times on that state for disks in 
 
 * full predict: a disk's new event from the 9 cells around it (the prediction after a collision
   or a stale event; its candidates timed four at a time, simd.py), and for comparison two
-  parts of the scalar scan (kernel._scan_cell): walking the 9 cell lists only, and walking +
+  parts of the scalar scan (kernel.scan_cell): walking the 9 cell lists only, and walking +
   pair times one candidate at a time;
 * partial predict: the prediction after a cell crossing (3 new cells, cached best kept);
 * queue cycle: take the earliest event, give it a later time, restore the queue (every event
@@ -96,7 +96,7 @@ def _scan(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
         bj = -1
         for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
             for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                best, bj = K._scan_cell(i, head[side, ix * ny + iy], t, D[i * K.ND + K.RX],
+                best, bj = K.scan_cell(i, head[side, ix * ny + iy], t, D[i * K.ND + K.RX],
                                         D[i * K.ND + K.RY], D[i * K.ND + K.VX],
                                         D[i * K.ND + K.VY], sigma2, best, bj, D, DI)
         acc += bj
@@ -107,8 +107,8 @@ def _scan(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
 def _cell_move(order, DI, G, head):
     for i in order:
         c = G[i * K.NG + K.CELL]
-        K._cell_remove(i, DI, G, head)
-        K._cell_insert(i, c, DI, G, head)
+        K.cell_remove(i, DI, G, head)
+        K.cell_insert(i, c, DI, G, head)
 
 
 @njit(**OPTS)

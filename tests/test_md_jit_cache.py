@@ -39,7 +39,7 @@ def test_kernels_are_cached_in_the_keyed_directory(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), GRANPISTON_PRECOMPILE="0")
     subprocess.run([sys.executable, "-c", code], env=env, check=True, timeout=850)
     keyed = tmp_path / f"{jit_cache.PREFIX}{jit_cache.source_key()}"
-    assert list(keyed.rglob("kernel.run_block-*.nbi")), sorted(p.name for p in tmp_path.rglob("*"))[:20]
+    assert list(keyed.rglob("loop.run_block-*.nbi")), sorted(p.name for p in tmp_path.rglob("*"))[:20]
     assert (keyed / "run_block.ready").exists()
     assert not [p for p in tmp_path.rglob("*.nbi") if keyed not in p.parents]
 

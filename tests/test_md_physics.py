@@ -216,7 +216,7 @@ def test_same_seed_same_output():
 # ------------------------------------------------------------------------------ deferred crossings
 @pytest.mark.parametrize("M", [50.0, "inf"])
 def test_deferred_crossings_follow_the_exact_trajectory(M, monkeypatch):
-    """Cell crossings run at ticks (kernel.py, "deferred crossings") miss no collision: the same
+    """Cell crossings run at ticks (crossings.py) miss no collision: the same
     dilute run with every crossing an exact event of the queue (and the denser grid that goes
     with it) has the same collisions, and the positions at every snapshot agree to round-off
     (before the gas's chaos has amplified it: the difference grows ~10x per time unit here, and

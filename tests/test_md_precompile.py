@@ -102,7 +102,7 @@ def test_cold_run_loads_the_loop_compiled_by_the_second_process(tmp_path):
     got = json.loads(p.stdout)
     assert got["hits"] == 1 and got["misses"] == 0
     assert got["collisions"] == _small_run().collisions
-    assert not list(tmp_path.rglob("kernel.run_block_lookahead-*"))  # only the variant needed
+    assert not list(tmp_path.rglob("*.run_block_lookahead-*"))  # only the variant needed
     assert got["gc"]  # the collector, paused while this process compiled, runs
     # the prediction the second process compiles first is the one rebuild called here (loaded
     # from the cache, or compiled here if the child was late): one signature, the same

@@ -355,7 +355,7 @@ def test_superblock_queue_leaves_the_trajectory_unchanged(monkeypatch, bsh):
 
 
 def test_deferred_crossing_goes_to_the_first_tick_within_its_tolerance():
-    """kernel._bucket_try: a crossing goes to the first tick at or after it, only if the disk is
+    """kernel.bucket_try: a crossing goes to the first tick at or after it, only if the disk is
     still inside its tolerance then and the tick is inside the ring; a disk almost at rest
     (crossing time far beyond any int64 tick) is refused, not wrapped into a wrong bucket."""
     from piston_cli.md import kernel as K
@@ -369,18 +369,18 @@ def test_deferred_crossing_goes_to_the_first_tick_within_its_tolerance():
     S[K.S_TBUCKET] = np.inf
     I = np.zeros(K.NI, np.int64)
     I[K.I_KNEXT] = K.K_NONE
-    assert not K._bucket_try(0, 0.0, 1e300, 0, 2e300, bl, bh, P, S, I)
-    assert not K._bucket_try(0, 0.0, 600.0, 0, 1e9, bl, bh, P, S, I)  # tick 1200: past the ring
+    assert not K.bucket_try(0, 0.0, 1e300, 0, 2e300, bl, bh, P, S, I)
+    assert not K.bucket_try(0, 0.0, 600.0, 0, 1e9, bl, bh, P, S, I)  # tick 1200: past the ring
     assert np.all(bh == -1) and bl[0 * K.NB + K.BK] == -1 and S[K.S_TBUCKET] == np.inf
     # crossing at 1.2, tolerance until 2.0: tick 3 (t = 1.5)
-    assert K._bucket_try(1, 0.0, 1.2, 2, 2.0, bl, bh, P, S, I)
+    assert K.bucket_try(1, 0.0, 1.2, 2, 2.0, bl, bh, P, S, I)
     assert bl[1 * K.NB + K.BK] == 3 and bl[1 * K.NB + K.BD] == 2 and bh[3] == 1
     assert S[K.S_TBUCKET] == 1.5 and I[K.I_KNEXT] == 3
     # the tolerance ends before that tick: an exact event instead
-    assert not K._bucket_try(2, 0.0, 1.2, 0, 1.4, bl, bh, P, S, I)
+    assert not K.bucket_try(2, 0.0, 1.2, 0, 1.4, bl, bh, P, S, I)
     # a later crossing joins a later bucket, the next tick stays 3; a second one in bucket 3
     # becomes its head and links to disk 1
-    assert K._bucket_try(2, 0.0, 4.9, 1, 6.0, bl, bh, P, S, I)
+    assert K.bucket_try(2, 0.0, 4.9, 1, 6.0, bl, bh, P, S, I)
     assert bl[2 * K.NB + K.BK] == 10 and I[K.I_KNEXT] == 3
-    assert K._bucket_try(3, 0.0, 1.0, 3, 9.0, bl, bh, P, S, I)
+    assert K.bucket_try(3, 0.0, 1.0, 3, 9.0, bl, bh, P, S, I)
     assert bh[2] == 3 and bl[3 * K.NB + K.BK] == 2 and I[K.I_KNEXT] == 2 and S[K.S_TBUCKET] == 1.0

@@ -23,7 +23,7 @@ def _vector(D, idx, x, y, u, w, t, s2, best):
 
 @njit(cache=False)
 def _scalar(D, idx, x, y, u, w, t, s2, best):
-    """kernel._scan_cell over the four candidates, lane by lane: every lane's time and the first
+    """kernel.scan_cell over the four candidates, lane by lane: every lane's time and the first
     lane with the earliest one."""
     out = np.empty(4)
     for q in range(4):

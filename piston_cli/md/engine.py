@@ -1,7 +1,7 @@
 """Orchestration of an MD run: blocks of events, samples, snapshots, stops and checkpoints.
 
 :func:`run_md` is the entry point of the runner. It calls the jitted block loop
-(:func:`piston_cli.md.kernel.run_block`) repeatedly; every call ends at a block boundary (sample
+(:func:`piston_cli.md.loop.run_block`) repeatedly; every call ends at a block boundary (sample
 buffer full, snapshot due, sync point, event budget of ~0.15 s of wall time, stop condition) and
 the engine hands the samples to the writer, polls ``control.stop_requested`` and reports
 progress.
@@ -29,7 +29,7 @@ first sample has force 0 (plus F2). ``energy/piston`` is M V^2/2 only; with a re
 F2 (X(0) - X) is not included, so kinetic + piston + dissipated + F2 X is the conserved sum.
 ``events`` counts every event of the queue (collisions, wall and piston contacts, cell crossings,
 zone changes and re-predictions of stale events); cell crossings run at ticks in dilute chambers
-(kernel.py, "deferred crossings") are not queue events: they are counted in the output's
+(crossings.py) are not queue events: they are counted in the output's
 ``md_cell_crossings`` and ``md_deferred_crossings`` attributes.
 """
 
@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -124,7 +123,7 @@ MAX_DISKS = 2**31 - 2
 
 #: mean number of disks per cell aimed at (cells are never smaller than sigma)
 CELL_OCCUPANCY = 0.7
-#: deferred crossings (kernel.py) on a side whose cells are at least this many sigma wide
+#: deferred crossings (crossings.py) on a side whose cells are at least this many sigma wide
 DEFER_MIN_WIDTH = 1.5
 #: mean number of disks per cell aimed at where that gives cells wide enough to defer crossings
 #: (dilute benchmark, area fraction 0.03: 0.3 / 0.4 / 0.5 / 0.7 -> 0.93 / 0.94 / 0.92 / 0.86 M
@@ -202,7 +201,7 @@ class Engine:
         self.cell_cap = max(4 * N + 64, CELL_CAP_MIN)
         self.D = _aligned_zeros(N, K.ND)
         # one int row per disk and one for the piston: G (disk columns) and EI (event columns)
-        # are the same array (kernel.py), so an event touches one int cache line per disk
+        # are the same array (layout.py), so an event touches one int cache line per disk
         self.G = _aligned_zeros(N + 1, K.NG, np.int64)
         self.perm = np.arange(N, dtype=np.int64)  # engine index -> writer's disk index
         self._sync_buf: dict[str, np.ndarray] | None = None  # sync_arrays' copies
@@ -224,7 +223,7 @@ class Engine:
         # +1.6 % in four runs of each, N = 1e4 unchanged)
         self.head = np.full((2, self.cell_cap), -1, np.int32)
         self.hh, self.hb, self.bt = event_queue.allocate(N + 1, _aligned_zeros)
-        # deferred cell crossings (kernel.py): per-disk bucket links, and the ring of buckets
+        # deferred cell crossings (buckets.py): per-disk bucket links, and the ring of buckets
         self.bl = np.full(N * K.NB, -1, np.int64)
         self.bh = np.full(DEFER_BUCKETS, -1, np.int64)
         P = np.zeros(K.NP)
@@ -314,7 +313,7 @@ class Engine:
         self.set_deferral()
 
     def set_deferral(self) -> None:
-        """Crossing tolerances and the tick of deferred crossings (kernel.py) for the current
+        """Crossing tolerances and the tick of deferred crossings (crossings.py) for the current
         grids and velocities (at sync points only: a function of the synchronised state).
 
         A side defers its crossings when its cells are at least DEFER_MIN_WIDTH sigma wide

@@ -21,7 +21,7 @@ N = 1e4 dense +6.3 / +6.4 / +7.2 % (paired, same trajectories).
 conversion): the event queue keeps block numbers in its float heap array by their bits
 (queue.py).
 
-``stack_i64(n)`` is an int64 array of n elements on the stack (the buffer in which kernel.py's
+``stack_i64(n)`` is an int64 array of n elements on the stack (the buffer in which scans.py's
 full neighbour scans collect their candidates for simd.py).
 
 ``first_min16(A, k)`` is (p, m): the minimum m of A[k : k + 16] and the position p of its
@@ -37,7 +37,7 @@ same tree over 32 doubles, for the blocks of 32 above 2**18 particles (thirteent
 1e6 +4.2 / -1.1 / -2.0 / +8.9 % in four sets of 3-4 fresh processes, the same states; until
 then those blocks were rescanned by the loop).
 
-This module is inlined into the cached kernels of kernel.py and queue.py; the cache directory is
+This module is inlined into the cached kernels of md/; the cache directory is
 keyed by every source of md/ (jit_cache.py), so an edit here recompiles them.
 """
 

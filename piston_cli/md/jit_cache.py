@@ -2,7 +2,7 @@
 
 numba's cache checks only the timestamp of the file that defines a cached function, not of the
 modules whose functions are inlined into it (queue.py, rules.py, simd.py and intrinsics.py are
-inlined into kernel.py's loop). The kernels are therefore cached in a directory named by a hash of
+inlined into the event loop, loop.py). The kernels are therefore cached in a directory named by a hash of
 every source file of md/ and of the numba and Python versions: a change anywhere in md/ starts a
 fresh cache, and a stale compiled loop can never be loaded.
 

@@ -40,7 +40,6 @@ import sys
 import tempfile
 import threading
 import time
-from typing import NoReturn
 
 import numpy as np
 

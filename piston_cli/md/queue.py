@@ -31,7 +31,7 @@ index multiplied by a stride read from memory).
 Ties are broken by position (the lower particle index in a block scan, the heap's own order
 between blocks), so the order of events is a function of the state: runs are reproducible.
 
-This module is inlined into the cached kernels of kernel.py; the cache directory is keyed by every
+This module is inlined into the cached kernels of md/; the cache directory is keyed by every
 source of md/ (jit_cache.py), so an edit here recompiles them.
 """
 
@@ -449,7 +449,7 @@ def queue_next_two(hh, hb):
 @njit(**_OPTS, inline="always")
 def queue_fourth(hh, hb):
     """The particle of the block (superblock) with the fourth-earliest minimum: the look-ahead's
-    guess when one of the three earliest events is void (kernel.py, a collision's mirror image).
+    guess when one of the three earliest events is void (lookahead.py, a collision's mirror image).
     In a heap the k-th earliest is a child of the root or of one of the 2nd..(k-1)-th: here the
     root's three earliest children a1 < a2 < a3 and a1's two earliest b1 < b2 decide the third
     (a2 or b1), and the fourth is the earliest of the two left and the third's children. Used

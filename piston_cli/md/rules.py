@@ -1,12 +1,12 @@
 """Collision rules and contact-time solvers of the event-driven MD (physics.md section 3).
 
 Pure, jitted, scalar functions: they take velocities (and geometry) and return new velocities or
-times; they touch no array. The kernel (``kernel.py``) inlines them in its event loop, the tests
-call them directly against the formulas.
+times; they touch no array. The kernels (disks.py, piston.py, scans.py) inline them in the event
+loop; the tests call them directly against the formulas.
 
 Units: lengths in sigma, masses in m, k_B = 1 (but every function takes sigma and m explicitly).
 
-This module is inlined into the cached kernels of kernel.py; the cache directory is keyed by every
+This module is inlined into the cached kernels of md/; the cache directory is keyed by every
 source of md/ (jit_cache.py), so an edit here recompiles them.
 """
 

@@ -26,8 +26,8 @@ The prune uses the best time from before the group: a lane the scalar scan would
 with a best found earlier in the same group is timed instead and then loses the comparison, so
 the result is the same (up to the order of exact ties).
 
-Layout: this module reads D's rows as kernel.py lays them out (ROW_LAYOUT: RX, RY, VX, VY, TL
-and the row length ND), which kernel.py checks at import. It is inlined into kernel.py's cached
+Layout: this module reads D's rows as layout.py lays them out (ROW_LAYOUT: RX, RY, VX, VY, TL
+and the row length ND), which layout.py checks at import. It is inlined into the scans' cached
 kernels (their cache is keyed by every source of md/: jit_cache.py).
 
 Units: lengths in sigma, times in the time unit of the state (as rules.py).

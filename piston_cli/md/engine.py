@@ -190,6 +190,41 @@ def _aligned_zeros(n: int, cols: int = 0, dtype=np.float64) -> np.ndarray:
     return a.reshape(n, cols) if cols > 0 else a
 
 
+def _given(value, otherwise):
+    return otherwise if value is None else value
+
+
+#: The parameter slots (layout.py) that the configuration fills, with their values; the grid's
+#: slots (P_WX, P_WY, P_INVNY, P_ZONE, Q_NX, Q_NY) follow the piston at every sync (set_grid),
+#: the deferred crossings' (P_DX, P_DY, P_TAU, P_TAUINV) the grid (set_deferral).
+FLOAT_PARAMETERS = (
+    (K.P_SIGMA, lambda cfg: cfg.sigma),  # disk diameter, the unit of length
+    (K.P_M, lambda cfg: cfg.m),  # disk mass, the unit of mass
+    (K.P_MP, lambda cfg: cfg.M),  # piston mass (inf: a fixed wall)
+    (K.P_ALPHA, lambda cfg: cfg.alpha),  # restitution coefficient of disk-disk collisions
+    (K.P_TC, lambda cfg: cfg.md.tc),  # TC model: elastic within tc of a disk's last collision
+    (K.P_LX, lambda cfg: cfg.Lx),
+    (K.P_LY, lambda cfg: cfg.Ly),
+    # the piston's acceleration under the reservoir's force F2 = P2 Ly (its parabola)
+    (K.P_ACC, lambda cfg: 0.0 if cfg.fixed_piston else -(cfg.F2 or 0.0) / cfg.M),
+    (K.P_F2, lambda cfg: cfg.F2 or 0.0),
+    (K.P_STALL_REL, lambda cfg: STALL_REL),
+    (K.P_STALL_DT, lambda cfg: stall_window(cfg)),
+    (K.P_WALL_DIST, lambda cfg: _given(cfg.stop.wall_distance, -1.0)),  # -1: no such stop
+    (K.P_TRATIO, lambda cfg: _given(cfg.stop.temperature_ratio, -1.0)),
+)
+INT_PARAMETERS = (
+    (K.Q_N, lambda cfg: cfg.N1 + cfg.N2),
+    (K.Q_N1, lambda cfg: cfg.N1),
+    (K.Q_N2, lambda cfg: cfg.N2),
+    (K.Q_FIXED, lambda cfg: 1 if cfg.fixed_piston else 0),
+    (K.Q_STALL_EVENTS, lambda cfg: cfg.md.stall_events),
+    (K.Q_SYNC_EVENTS, lambda cfg: sync_interval(cfg)),
+    (K.Q_MAX_EVENTS, lambda cfg: _given(cfg.stop.max_events, -1)),
+    (K.Q_LOOKAHEAD, lambda cfg: 1 if cfg.N1 + cfg.N2 > K.LOOKAHEAD_N else 0),
+)
+
+
 class Engine:
     """The arrays of one run and the operations on them (thin wrappers around the kernels)."""
 
@@ -227,29 +262,11 @@ class Engine:
         self.bl = np.full(N * K.NB, -1, np.int64)
         self.bh = np.full(DEFER_BUCKETS, -1, np.int64)
         P = np.zeros(K.NP)
-        P[K.P_SIGMA] = cfg.sigma
-        P[K.P_M] = cfg.m
-        P[K.P_MP] = cfg.M
-        P[K.P_ALPHA] = cfg.alpha
-        P[K.P_TC] = cfg.md.tc
-        P[K.P_LX] = cfg.Lx
-        P[K.P_LY] = cfg.Ly
-        F2 = cfg.F2 or 0.0
-        P[K.P_ACC] = 0.0 if cfg.fixed_piston else -F2 / cfg.M
-        P[K.P_F2] = F2
-        P[K.P_STALL_REL] = STALL_REL
-        P[K.P_STALL_DT] = stall_window(cfg)
-        P[K.P_WALL_DIST] = cfg.stop.wall_distance if cfg.stop.wall_distance is not None else -1.0
-        P[K.P_TRATIO] = cfg.stop.temperature_ratio if cfg.stop.temperature_ratio is not None else -1.0
+        for slot, value in FLOAT_PARAMETERS:
+            P[slot] = value(cfg)
         Q = np.zeros(K.NQ, np.int64)
-        Q[K.Q_N] = N
-        Q[K.Q_N1] = cfg.N1
-        Q[K.Q_N2] = cfg.N2
-        Q[K.Q_FIXED] = 1 if cfg.fixed_piston else 0
-        Q[K.Q_STALL_EVENTS] = cfg.md.stall_events
-        Q[K.Q_SYNC_EVENTS] = sync_interval(cfg)
-        Q[K.Q_MAX_EVENTS] = cfg.stop.max_events if cfg.stop.max_events is not None else -1
-        Q[K.Q_LOOKAHEAD] = 1 if N > K.LOOKAHEAD_N else 0
+        for slot, value in INT_PARAMETERS:
+            Q[slot] = value(cfg)
         self.P, self.Q = P, Q
         self.S = np.zeros(K.NS)
         self.I = np.zeros(K.NI, np.int64)

@@ -28,6 +28,8 @@ ETA_CLOSE_PACKING = math.pi / (2.0 * math.sqrt(3.0))
 
 MODELS = ("md", "ode")
 CLOSURES = ("ideal", "enskog")
+#: md.engine: the fast jitted engine (md/kernel.py) or the plain reference one (md/reference.py)
+MD_ENGINES = ("fast", "reference")
 ODE_METHODS = ("DOP853", "RK45", "Radau", "BDF", "LSODA")
 
 
@@ -60,6 +62,7 @@ class MdConfig:
     sync_events: int | None = None  # events between deterministic sync points; None: auto
     # (max(2**20, 16 N), see piston_cli.md.engine.sync_interval)
     stall_events: int = 2_000_000  # window of the stall test (time not advancing, or rate explosion)
+    engine: str = "fast"  # "reference": the plain O(N^2) engine that checks the fast one
 
 
 @dataclass(frozen=True)
@@ -149,6 +152,7 @@ _TABLES = {
         "tc": ("float", False, 1e-4),
         "sync_events": ("int", False, None),
         "stall_events": ("int", False, 2_000_000),
+        "engine": ("str", False, "fast"),
     },
     "stop": {
         "wall_distance": ("float", False, None),
@@ -346,6 +350,8 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
         raise ConfigError(f"md.sync_events = {md['sync_events']}: allowed range [1000, 2**40]")
     if md["stall_events"] < 1000:
         raise ConfigError(f"md.stall_events = {md['stall_events']}: allowed range [1000, inf)")
+    if md["engine"] not in MD_ENGINES:
+        raise ConfigError(f"md.engine = {_fmt(md['engine'])}: must be one of {', '.join(map(repr, MD_ENGINES))}")
 
     # ---- stop
     st = tables["stop"]
@@ -444,6 +450,10 @@ def to_dict(cfg: RunConfig) -> dict[str, Any]:
         value = getattr(cfg, f.name)
         if dataclasses.is_dataclass(value):
             out[f.name] = {k: v for k, v in dataclasses.asdict(value).items() if v is not None}
+            if f.name == "md" and value.engine == "fast":
+                # the default engine is left out: a fast run's text (its hash, its checkpoints)
+                # is what it was before md.engine existed
+                del out[f.name]["engine"]
         elif value is not None:
             out[f.name] = value
     return out

@@ -436,7 +436,8 @@ def prepare(cfg: RunConfig, on_compile=None) -> MdState:
     _check_size(cfg)
     # first: the second process then overlaps the placement's compile too (a configuration that
     # the placement refuses ends the run, and its exit stops the child)
-    _start_loop_compile(cfg, on_compile)
+    if cfg.md.engine == "fast":
+        _start_loop_compile(cfg, on_compile)
     return initial_state(cfg)
 
 
@@ -465,6 +466,10 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
     :func:`prepare` (built here if None). ``on_compile``: as for :func:`prepare`, when this
     call starts the compile (a resume, or no ``prepared``).
     """
+    if cfg.md.engine == "reference":  # the plain engine that checks this one (md/reference.py)
+        from piston_cli.md.reference import run_reference
+
+        return run_reference(cfg, times, writer, control, checkpoint_path, resume, prepared)
     wall0 = time.monotonic()
     checkpoint_path = Path(checkpoint_path)
     times = np.ascontiguousarray(np.asarray(times, dtype=np.float64))

@@ -78,6 +78,7 @@ def test_toml_round_trip_is_exact():
         (dict(ode={"closure": "vdw"}), "ode.closure = 'vdw'"),
         (dict(ode={"rtol": 0.5}), "ode.rtol = 0.5"),
         (dict(md={"tc": -1.0}), "md.tc = -1"),
+        (dict(md={"engine": "slow"}), "md.engine = 'slow': must be one of 'fast', 'reference'"),
         (dict(stop={"temperature_ratio": 2.0}), "stop.temperature_ratio = 2.0"),
         (dict(stop={"wall_distance": 0.0}), "stop.wall_distance = 0.0"),
         (dict(recrod={"dt": 1.0}), "unknown table [recrod] (did you mean 'record'?)"),
@@ -165,3 +166,13 @@ def test_sync_interval_auto_grows_with_N_and_explicit_values_are_kept():
     assert sync_interval(big.replace(md=C.MdConfig(sync_events=1 << 20))) == 1 << 20
     with pytest.raises(ConfigError, match="md.sync_events = 10"):
         make(md={"sync_events": 10})
+
+
+def test_md_engine_default_and_reference():
+    """md.engine defaults to "fast" and is left out of the canonical text then (a fast run's
+    hash and checkpoints are what they were before the key existed); "reference" round-trips."""
+    fast, ref = make(), make(md={"engine": "reference"})
+    assert fast.md.engine == "fast" and "engine" not in C.to_toml(fast)
+    assert 'engine = "reference"' in C.to_toml(ref)
+    assert C.from_dict(tomllib.loads(C.to_toml(ref))) == ref
+    assert C.config_hash(fast) != C.config_hash(ref)

@@ -552,6 +552,7 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
 def _attrs(eng: _Engine, writer, reason: str) -> None:
     I = eng.I
     writer.set_attrs(
+        md_engine="fast",
         md_events=int(I[K.I_EVENTS]),
         md_collisions=int(I[K.I_COLL]),
         md_tc_collisions=int(I[K.I_TC]),

@@ -113,15 +113,16 @@ class ReferenceEngine:
         x, y, u, w, s = self.x[i], self.y[i], self.vx[i], self.vy[i], self.side[i]
         sigma2 = self.sigma * self.sigma
         best, partner = INF, -1
-        for j in range(self.N):
-            if j == i or self.side[j] != s:
-                continue
-            dtj = t - self.tl[j]
-            dx = x - (self.x[j] + self.vx[j] * dtj)
-            dy = y - (self.y[j] + self.vy[j] * dtj)
-            tt = _pair_time(dx, dy, u - self.vx[j], w - self.vy[j], sigma2, INF)
-            if tt < best:
-                best, partner = tt, j
+        with np.errstate(invalid="ignore"):  # pair_time's 0 * inf = nan is meant (rules.py)
+            for j in range(self.N):
+                if j == i or self.side[j] != s:
+                    continue
+                dtj = t - self.tl[j]
+                dx = x - (self.x[j] + self.vx[j] * dtj)
+                dy = y - (self.y[j] + self.vy[j] * dtj)
+                tt = _pair_time(dx, dy, u - self.vx[j], w - self.vy[j], sigma2, INF)
+                if tt < best:
+                    best, partner = tt, j
         bt = t + best
         tbest = bt - t
         kind = DISK if partner >= 0 else None
@@ -236,12 +237,14 @@ class ReferenceEngine:
 
     def step(self):
         """Process the next event; return (time, kind, owner, partner), kind None if stale."""
+        self.next_time()  # drops superseded entries
         t, _, owner = heapq.heappop(self.heap)
-        _, kind, partner, pc = self.event[owner][:4]
+        _, kind, partner, pc, _ = self.event[owner]
+        t = float(t)
         self.t = t
         self.n["events"] += 1
-        stale = partner >= 0 and self.count[partner] != pc
-        self.n["stale"] += stale
+        stale = bool(partner >= 0 and self.count[partner] != pc)
+        self.n["stale"] += int(stale)
         if owner == self.N:  # the moving piston
             if not stale:
                 self.advance_piston(t)

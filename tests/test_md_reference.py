@@ -15,10 +15,10 @@ rebuild, a new time base) every N/2 + 3 events.
 Beyond the horizon a hard-disk gas is chaotic and the two trajectories part: there the engines
 must agree in the statistics (Haff cooling, pressure on a fixed piston, energy balance).
 
-Mutation checked (by hand, not committed): in kernel._collide_disks,
+Mutation checked (by hand, in a copy of the tree, not committed): in kernel._collide_disks,
 ``alpha = 1.0 if elastic else P[P_ALPHA]`` changed to ``... else P[P_ALPHA] * (1.0 - 1e-6)``:
-test_same_events_and_states fails on every inelastic scene (velocities part by ~1e-6 at the
-first inelastic collision).
+63 of the 70 step-by-step tests failed (every scene with a disk-disk collision; the 7 that
+passed are the two-disk scenes, one disk per chamber, where no two disks ever meet).
 """
 
 from __future__ import annotations
@@ -302,3 +302,28 @@ def test_reference_run_writes_the_same_file(tmp_path):
         assert (fp["md_engine"], gp["md_engine"]) == ("fast", "reference")
         for k in ("md_collisions", "md_piston_collisions", "md_wall_collisions", "md_stop_reason"):
             assert fp[k] == gp[k], k
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("stop,extra", [
+    ({"max_events": 150}, {}),
+    ({"temperature_ratio": 0.7}, {"alpha": 0.5, "T2": 0.9}),
+    ({"wall_distance": 5.0}, {"v0": -1.0, "M": 5.0, "T1": 0.2, "T2": 2.0}),
+])
+def test_stop_conditions(stop, extra):
+    """The stops of cfg.stop end both engines for the same reason, with the stop's condition
+    met in the final sample (max_events: each after exactly that many of its own events)."""
+    data = {**dict(N1=12, N2=12, alpha=0.9, M=50.0, Lx=16.0, Ly=6.0, T1=1.0, T2=1.0, t_end=200.0,
+                   seed=9, record={"dt": 0.5}, stop=stop), **extra}
+    for name in ("fast", "reference"):
+        res, w = _run(data, name)
+        X, T1, T2 = w["piston/position"][-1], w["left/temperature"][-1], w["right/temperature"][-1]
+        key = next(iter(stop))
+        assert res.stop_reason == key, name
+        if key == "max_events":
+            assert res.events == w["events"][-1] == 150
+        elif key == "temperature_ratio":
+            assert min(T1, T2) < 0.7 * max(T1, T2)
+        else:
+            assert min(X, 16.0 - X) < 5.0
+        assert res.t_final == w.time[-1] < 200.0

@@ -393,6 +393,8 @@ def run_reference(cfg, times, writer, control, checkpoint_path: Path, resume: bo
                 writer.flush()
                 return _result(eng, "interrupted", wall0, k_sample, k_snap, writer)
     extra = 0
+    if reason != "t_end" and rec.t_prev is not None:
+        t_stop = max(t_stop, rec.t_prev)  # a sample after the last event: the state is exact
     if reason != "t_end" and (rec.t_prev is None or t_stop > rec.t_prev):
         rec.sample(t_stop)  # one last sample at the stop time
         extra = 1

@@ -238,7 +238,7 @@ def _read_section(prefix: str, data: Mapping[str, Any], schema) -> dict[str, Any
 
 
 def area_fraction(N: int, length: float, Ly: float, sigma: float) -> float:
-    """Nominal area fraction eta = N pi sigma^2 / 4 / (length * Ly) of a chamber (physics.md 5)."""
+    """Nominal area fraction eta = N pi sigma^2 / (4 length Ly) of a chamber (docs/theory.md P1)."""
     if length <= 0:
         return math.inf if N > 0 else 0.0
     return N * math.pi * sigma**2 / 4.0 / (length * Ly)

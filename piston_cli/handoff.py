@@ -1,9 +1,9 @@
 """Start the macroscopic model from the state of a recorded run (paper fig. 3 right, fig. 5).
 
-The ODE started from a single thermal kick at t = 0 misses the MD's initial random phase; the
-fair comparison (physics.md section 8) takes x, v, T1, T2 of the MD run at a later time t* as
-initial data and starts the ODE there (``t_start = t*``; the model is autonomous, so only the
-clock is shifted and both runs share one time axis).
+The ODE started from a single thermal kick at t = 0 misses the MD's initial random phase; the fair
+comparison (docs/theory.md section 3, "Starting from an MD state") takes x, v, T1, T2 of the MD run
+at a later time t* as initial data and starts the ODE there (``t_start = t*``; the model is
+autonomous, so only the clock is shifted and both runs share one time axis).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The macroscopic model: paper eqs. 1-3 ("ideal") and the enskog closure (physics.md 5).
+"""The macroscopic model: paper eqs. 1-3 ("ideal") and the enskog closure (docs/theory.md 1-2).
 
 Right-hand sides are pure functions of the state; :func:`run_ode` is the one driver, built on
 ``scipy.integrate.solve_ivp``, that streams the recorded observables into a sink.
@@ -16,9 +16,10 @@ right, F_2 pushes left), Z_i the compressibility factor and zeta_i the Haff cool
 * ideal (eqs. 1-3): F_i = N_i T_i / X_i, Z_i = 1, zeta_i = gamma_i sqrt(T_i) / X_i with
   gamma_i = A (1 - alpha^2) N_i / Ly, A = sqrt(pi) sigma sqrt(k_B/m). Equivalent to
   d(X_i T_i)/dt = -gamma_i T_i^(3/2) (the conservative form of eq. 2, integrated as such).
-* enskog (physics.md 5): eta_i = pi sigma^2 N_i / (4 X_i Ly), F_i = N_i T_i Z(eta_i) / l_i,
-  zeta_i = A (1 - alpha^2) n_i g(eta_i) sqrt(T_i), n_i = N_i / (X_i Ly), with Henderson's
-  g = (1 - 7 eta/16)/(1 - eta)^2 and Z = (1 + eta^2/8)/(1 - eta)^2. With Z = g = 1 and l_i = X_i
+* enskog (docs/theory.md section 2): eta_i = pi sigma^2 N_i / (4 X_i Ly),
+  F_i = N_i T_i Z(eta_i) / l_i, zeta_i = A (1 - alpha^2) n_i g(eta_i) sqrt(T_i),
+  n_i = N_i / (X_i Ly), with Henderson's g = (1 - 7 eta/16)/(1 - eta)^2 and
+  Z = (1 + eta^2/8)/(1 - eta)^2. With Z = g = 1 and l_i = X_i
   (i.e. an excluded diameter ``sigma_ex = 0`` at fixed A) the enskog right-hand side *is* the
   ideal one (tested to rounding).
   Range: the formulas are good to 1-2 % up to eta ~ 0.6 (``ETA_RANGE``); the first time a chamber
@@ -150,7 +151,7 @@ __all__ = [
 ]
 
 ETA_CP = math.pi / (2.0 * math.sqrt(3.0))  # hexagonal close packing, 0.9069
-ETA_RANGE = 0.6  # the fluid formulas are good to 1-2 % up to here (physics.md 5)
+ETA_RANGE = 0.6  # the fluid formulas are good to 1-2 % up to here (docs/theory.md section 2)
 ETA_SWITCH = 0.8  # above this the area fraction is regularised (saturates at eta_cp)
 COLLAPSE_LENGTH = 1e-14  # l_i / L_acc at which a chamber counts as collapsed
 COLLAPSE_ENERGY = 1e-250  # E_i / E_i(0) at which a chamber counts as collapsed (underflow guard)
@@ -270,7 +271,7 @@ def closure_ideal(p: OdeParams, X1, X2, l1, l2, T1, T2):
 
 
 def closure_enskog(p: OdeParams, X1, X2, l1, l2, T1, T2):
-    """physics.md 5: returns (F1, F2, Z1, Z2, zeta1, zeta2); F2 includes the reservoir force.
+    """docs/theory.md 2: returns (F1, F2, Z1, Z2, zeta1, zeta2); F2 includes the reservoir force.
 
     With sigma_ex = 0 every factor is exactly 1 and l_i = X_i: identical to :func:`closure_ideal`.
     """

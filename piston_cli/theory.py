@@ -1,7 +1,7 @@
 """Closed-form results of the macroscopic theory (Brito, Renne & Van den Broeck, EPL 70, 29 (2005)).
 
-Every function is pure (no state, no I/O). Equation numbers refer to the paper; "physics.md N"
-refers to section N of the project's physics notes, which correct the paper where it is wrong.
+Every function is pure (no state, no I/O). Equation numbers refer to the paper; "theory.md N"
+refers to section N of docs/theory.md, which corrects the paper where it is wrong (its section 5).
 
 Units: k_B = 1. Lengths in sigma, masses in m, temperatures in units of k_B T (energy), time in
 sigma * sqrt(m / k_B T) for the unit temperature of the run. Parameters ``sigma`` and ``m`` are
@@ -182,7 +182,7 @@ def cubic_roots(Gamma: float) -> tuple[complex, complex, complex]:
 
 
 def complex_pair_threshold() -> float:
-    """Critical Gamma_c = 2.646868... below which eq. 7 has a complex pair (physics.md 6).
+    """Critical Gamma_c = 2.646868... below which eq. 7 has a complex pair (theory.md 3).
 
     The discriminant of a mu^3 + c mu + d (a = 2 Gamma, c = 2(1 - Gamma), d = -1) is
     Delta = -4 a c^3 - 27 a^2 d^2 = -4 Gamma [16 (1 - Gamma)^3 + 27 Gamma]; Delta < 0 (complex
@@ -197,7 +197,7 @@ def complex_pair_threshold() -> float:
 
 
 def small_Gamma_roots(Gamma: float) -> tuple[complex, complex, complex]:
-    """Small-Gamma expansion of the roots, with the corrected imaginary part (physics.md 6).
+    """Small-Gamma expansion of the roots, with the corrected imaginary part (theory.md 3).
 
     mu1 ~ (1/2)(1 + 3 Gamma/4), mu2 = conj(mu3) ~ -(1/4)(1 + 3 Gamma/4) + i Gamma^(-1/2)(1 - 13 Gamma/32).
     The paper prints 13/16 (typo): Im^2 = 1/(2 Gamma mu1) - mu1^2/4 = Gamma^-1 (1 - 13 Gamma/16 + ...),
@@ -210,7 +210,7 @@ def small_Gamma_roots(Gamma: float) -> tuple[complex, complex, complex]:
 
 
 # --------------------------------------------------------------------------------------------
-# Exact linear solution (eqs. 4-7, physics.md 6)
+# Exact linear solution (eqs. 4-7, theory.md 3)
 
 
 def linear_initial_data(xi0: float, v0: float, Gamma: float, t0: float,
@@ -221,7 +221,7 @@ def linear_initial_data(xi0: float, v0: float, Gamma: float, t0: float,
     From the piston equation (eq. 4, second line) at t = 0, written in s:
     2 Gamma xi''(1) = Lx theta_1(0) / (2 T0) - xi(1), so
         xi(1) = xi0,  xi'(1) = t0 v0,  xi''(1) = -xi0/(2 Gamma) + Lx theta10 / (4 Gamma T0).
-    With theta10 = 0 (the paper's theta_i(0) = 0) this is physics.md 6: xi''(1) = -xi0/(2 Gamma),
+    With theta10 = 0 (the paper's theta_i(0) = 0) this is theory.md 3: xi''(1) = -xi0/(2 Gamma),
     and the paper's xi''(1) = 0 holds only for xi0 = 0. A nonzero theta10 = T1(0) - T(0)
     (= T(0) - T2(0), antisymmetric) needs Lx and T0 (the reference temperature at t = 0).
     xi0 in sigma, v0 in sigma per time unit, t0 in time units; returns lengths.
@@ -250,7 +250,7 @@ def linear_coefficients(Gamma: float, xi1: float, dxi1: float, d2xi1: float):
 
 
 def closed_form_coefficients(Gamma: float, w: float):
-    """physics.md 6 closed form a_k = Gamma w (1 + mu_k) / (3 Gamma mu_k^2 + 1 - Gamma).
+    """theory.md 3 closed form a_k = Gamma w (1 + mu_k) / (3 Gamma mu_k^2 + 1 - Gamma).
 
     For xi(1) = 0, xi'(1) = w (= t0 v), xi''(1) = 0. Returns (mu, a) like :func:`linear_coefficients`.
     """
@@ -330,11 +330,11 @@ def _scalar(x):
 
 def linear_solution(t, Gamma: float, t0: float, xi0: float = 0.0, v0: float = 0.0,
                     a0: float | None = None):
-    """Exact solution xi(t) = sum_k a_k s^mu_k of eq. 7, s = 1 + t/t0 (physics.md 6).
+    """Exact solution xi(t) = sum_k a_k s^mu_k of eq. 7, s = 1 + t/t0 (theory.md 3).
 
     Initial data at t = 0: xi(0) = xi0 (sigma), dxi/dt(0) = v0 (sigma/time), and
     d^2xi/dt^2(0) = a0; a0 = None (default) uses the value consistent with theta_i(0) = 0,
-    a0 = -xi0/(2 Gamma t0^2) (physics.md 6; equals the paper's zero acceleration when xi0 = 0).
+    a0 = -xi0/(2 Gamma t0^2) (theory.md 3; equals the paper's zero acceleration when xi0 = 0).
     Any other a0 corresponds to an initial antisymmetric temperature perturbation
     (see :func:`linear_initial_data`). To start from an MD state at time t_s, pass
     xi0 = x(t_s) - Lx/2, v0 = V(t_s), t0 computed with T0 = T(t_s), and t - t_s as time; the
@@ -368,7 +368,7 @@ def linear_theta(t, Gamma: float, t0: float, Lx: float, T0: float, xi0: float = 
                  v0: float = 0.0, a0: float | None = None):
     """Temperature perturbation theta_1(t) = -theta_2(t) of the linear theory (eq. 5, corrected).
 
-    Eq. 5 with the xi(0) != 0 term of physics.md 6,
+    Eq. 5 with the xi(0) != 0 term of theory.md 3,
         theta_1 = -(2/Lx) T xi + 2 xi(0) T^(3/2) / (Lx sqrt T0) + (6 gamma / Lx^2) T^(3/2) int_0^t xi,
     is, along solutions of eq. 7, identical to the piston equation (eq. 4) solved for theta_1:
         theta_1 = (2 T0 / Lx) [xi / s^2 + 2 Gamma d^2xi/ds^2],
@@ -405,7 +405,7 @@ def eq8_xi(t, Gamma: float, t0: float, v: float, alpha: float, M: float, T0: flo
 
 
 def oscillation_period_ln_s(Gamma: float) -> float:
-    """Spacing of successive maxima of xi versus ln s at late times: 2 pi / Im mu2 (physics.md 6).
+    """Spacing of successive maxima of xi versus ln s at late times: 2 pi / Im mu2 (theory.md 3).
 
     math.inf when Gamma >= Gamma_c (no complex pair: no oscillation). Dimensionless.
     """
@@ -414,7 +414,7 @@ def oscillation_period_ln_s(Gamma: float) -> float:
 
 
 def gamma_from_spacing(delta_ln_s: float) -> float:
-    """Invert a measured spacing of maxima in ln s for Gamma with the exact cubic (physics.md 6).
+    """Invert a measured spacing of maxima in ln s for Gamma with the exact cubic (theory.md 3).
 
     Solves 2 pi / Im mu2(Gamma) = delta by brentq on (0, Gamma_c); Im mu2 decreases monotonically
     from inf (Gamma -> 0) to 0 (Gamma_c), so every delta > 0 has exactly one solution. The naive
@@ -442,7 +442,7 @@ def gamma_from_spacing(delta_ln_s: float) -> float:
 
 
 # --------------------------------------------------------------------------------------------
-# Collapse under a constant force (eq. 9, physics.md 7)
+# Collapse under a constant force (eq. 9, theory.md 4)
 
 
 def collapse_valid(Gamma_1: float) -> bool:
@@ -475,7 +475,7 @@ def collapse_tc(N1: float, gamma1: float, M: float, T10: float, F: float) -> flo
     """Collapse time t_c = (8 N1 k_B - M gamma1^2) sqrt(T1(0)) / (2 gamma1 F) (eq. 9).
 
     F is the constant force on the piston (P2 Ly). inf for gamma1 = 0 (elastic gas: no collapse).
-    Raises ValueError when Gamma_1 >= 1/2 (physics.md 7). Units: time.
+    Raises ValueError when Gamma_1 >= 1/2 (theory.md 4). Units: time.
     """
     _collapse_check(N1, gamma1, M, T10, F)
     if gamma1 == 0.0:
@@ -484,7 +484,7 @@ def collapse_tc(N1: float, gamma1: float, M: float, T10: float, F: float) -> flo
 
 
 def collapse_initial_data(N1: float, gamma1: float, M: float, T10: float, F: float) -> tuple[float, float]:
-    """The only initial (x(0), v(0)) from which eq. 9 is the solution (physics.md 7).
+    """The only initial (x(0), v(0)) from which eq. 9 is the solution (theory.md 4).
 
     x(0) = (1 - 2 Gamma_1) N1 k_B T1(0) / F (= gamma1 t_c sqrt(T1(0)) / 4),
     v(0) = -gamma1 sqrt(T1(0)) / 2. Units: sigma, sigma per time. ValueError if Gamma_1 >= 1/2.
@@ -526,7 +526,7 @@ def collapse_frequency(t, tc: float, Gamma_1: float):
 
     Linearising eqs. 2-3 about the parabola, perturbations go as (t_c - t)^lambda with
     (lambda + 1)(4 - lambda^2 - 2/Gamma_1) = 0, i.e. lambda = +-i sqrt(2/Gamma_1 - 4): a phase
-    sqrt(2/Gamma_1 - 4) ln(t_c - t), omega ~ x^(-1/2) (physics.md 7). Units: 1/time.
+    sqrt(2/Gamma_1 - 4) ln(t_c - t), omega ~ x^(-1/2) (theory.md 4). Units: 1/time.
     """
     if not 0.0 < Gamma_1 < 0.5:
         raise ValueError(f"collapse_frequency: Gamma_1 = {Gamma_1}: oscillations need 0 < Gamma_1 < 1/2")
@@ -535,7 +535,7 @@ def collapse_frequency(t, tc: float, Gamma_1: float):
 
 
 def inertial_beta(Gamma_1: float) -> float:
-    """Exponent beta of the inertial collapse x ~ (t_c - t)^beta for Gamma_1 >= 1/2 (physics.md 7).
+    """Exponent beta of the inertial collapse x ~ (t_c - t)^beta for Gamma_1 >= 1/2 (theory.md 4).
 
     Power laws x = c tau^beta, T1 = k tau^(2(beta-1)) (tau = t_c - t) solve eqs. 2-3 with the
     constant force negligible (it is, for beta < 2) iff c (3 beta - 2) = gamma1 sqrt(k) and
@@ -562,7 +562,7 @@ def inertial_beta(Gamma_1: float) -> float:
 
 
 def linear_validity(xi, Lx: float):
-    """Linear-regime indicator |xi| / (Lx/2) (physics.md 6): the linear theory needs it << 1.
+    """Linear-regime indicator |xi| / (Lx/2) (theory.md 3): the linear theory needs it << 1.
 
     Replaces the paper's underivable "v t << 100 sigma vbar / v". Dimensionless.
     """

@@ -94,7 +94,7 @@ def test_t_end_1e12_after_collapse_runs_on_or_stalls_cleanly():
 
 @pytest.mark.slow
 def test_fig1_collapsed_packing_held_to_1e7():
-    # physics.md 4: N1 = 100, Ly = 50 ends at X_f of about 2-3 sigma. The piston starts at
+    # docs/theory.md P4: N1 = 100, Ly = 50 ends at X_f of about 2-3 sigma. The piston starts at
     # x0 = 40 so that the (denser) left gas collapses before 1e7 whatever the seed and round-off
     # (from the middle, when it collapses depends on the initial fluctuation).
     cfg = from_dict(dict(N1=100, N2=100, alpha=0.99, M=2000.0, Lx=100.0, Ly=50.0, T1=1.0,

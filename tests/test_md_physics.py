@@ -1,4 +1,5 @@
-"""Physics invariants of the MD engine (physics.md 1-4): energy, overlaps, sides, statistics."""
+"""Physics invariants of the MD engine (docs/theory.md P1-P4): energy, overlaps, sides, statistics.
+"""
 
 import math
 
@@ -199,7 +200,7 @@ def test_haff_law_free_cooling():
     n = 1000 / (99.0 * 99.0)
     eta = n * math.pi / 4
     g = (1 - 7 * eta / 16) / (1 - eta) ** 2
-    zeta0 = math.sqrt(math.pi) * (1 - alpha**2) * n * g  # physics.md 5, d T/dt = -zeta T
+    zeta0 = math.sqrt(math.pi) * (1 - alpha**2) * n * g  # docs/theory.md 2: d T/dt = -zeta T
     T_haff = 1.0 / (1 + zeta0 * w.time / 2) ** 2
     assert w["left/temperature"][-1] == pytest.approx(T_haff[-1], rel=0.1)  # Sonine corrections, walls
 

@@ -1,4 +1,4 @@
-"""Single collisions of each kind against the formulas of physics.md 3 (md/rules.py)."""
+"""Single collisions of each kind against the formulas of docs/theory.md P3 (md/rules.py)."""
 
 import decimal
 import math

@@ -216,7 +216,7 @@ def test_enskog_reduces_to_ideal_at_sigma_zero(state):
 
 
 def test_enskog_closure_formulas():
-    """physics.md 5 by hand: eta = pi sigma^2 N/(4 X Ly), F = N T Z/(X - sigma), zeta = A(1-alpha^2) n g sqrt(T)."""
+    """docs/theory.md 2 by hand: eta = pi sigma^2 N/(4 X Ly), F = N T Z/(X - sigma), zeta = A(1-alpha^2) n g sqrt(T)."""
     p = _params("enskog", N1=100, N2=60)
     X1, T1, T2 = 20.0, 0.7, 1.9
     X2 = 100.0 - X1
@@ -308,7 +308,7 @@ def test_fixed_piston_haff_in_each_chamber():
 
 
 def test_collapse_of_the_colder_side():
-    """Equal densities, T1 > T2: the cold (right) side collapses (physics.md 8)."""
+    """Equal densities, T1 > T2: the cold (right) side collapses (docs/theory.md section 1)."""
     cfg = make(T2=0.8, alpha=0.95, t_end=1e7)
     res, t, v, sink = run(cfg)
     assert res.stop_reason == "collapse" and res.collapse_side == "right"

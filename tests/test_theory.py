@@ -1,4 +1,4 @@
-"""Tests of piston_cli.theory: closed forms of the paper (eqs. 2-9) and physics.md 5-7.
+"""Tests of piston_cli.theory: closed forms of the paper (eqs. 2-9) and docs/theory.md sections 1-5.
 
 Each test asserts numbers or identities (cubic residuals, Vieta relations, ODE residuals, round
 trips); quoted figure values are independent checks of the formulas.
@@ -72,7 +72,7 @@ def test_roots_fig1():
     mu1, mu2, mu3 = th.cubic_roots(6.2205e-3)
     assert round(mu1.real, 6) == 0.502336 and mu1.imag == 0.0
     assert round(mu2.real, 6) == -0.251168
-    # physics.md quotes Im mu2 = 12.647046: that is for Gamma computed from the fig. 1
+    # docs/theory.md 3 quotes Im mu2 = 12.647046: that is for Gamma computed from the fig. 1
     # parameters (6.22051e-3); at the rounded 6.2205e-3 it is 12.647056 (dIm/dGamma ~ -1e3).
     assert round(mu2.imag, 6) == 12.647056
     Gp = th.Gamma_from_params(100, 0.99, 2000.0, 100.0, 50.0)

@@ -2,7 +2,7 @@
 
 A chamber counts as collapsed the first time its nominal area fraction
 eta = N pi sigma^2 / (4 X_i Ly) reaches ``eta_collapse`` (default 0.5: a dense liquid; the
-final packing of the fig. 1 scene sits at eta ~ 0.6-0.8, physics.md section 4). With a
+final packing of the fig. 1 scene sits at eta ~ 0.6-0.8, docs/theory.md section P4). With a
 distance instead (``wall_distance``), the first passage of X_i below it. The onset of the
 instability is the first time |X - Lx/2| exceeds ``onset_fraction`` of Lx/2.
 Lengths in sigma; times in the run's units.

@@ -1,4 +1,4 @@
-"""Gamma from the piston's oscillations (paper, fig. 3 left; physics.md section 6).
+"""Gamma from the piston's oscillations (paper, fig. 3 left; docs/theory.md section 3).
 
 In the linear regime xi(s) = a1 s^mu1 + 2 Re(a2 s^mu2), s = 1 + t/t0, so in u = ln s the
 oscillating part is C exp(-mu1 u / 2) cos(omega u + phi) with omega = Im mu2(Gamma). Maxima of a
@@ -167,7 +167,7 @@ def extract_Gamma(
 
 # The fit window on a recorded run (fig. 3, compare, compare --figure 3): from T_FROM (about 2 t0
 # for the fig. 1 scene: after the initial random phase) to the first time the running mean of
-# |xi| exceeds LINEAR_FRACTION * Lx/2 (the linear regime |xi| << Lx/2, physics.md 6).
+# |xi| exceeds LINEAR_FRACTION * Lx/2 (the linear regime |xi| << Lx/2, docs/theory.md section 3).
 T_FROM = 3e3
 LINEAR_FRACTION = 0.2
 

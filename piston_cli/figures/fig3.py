@@ -4,9 +4,10 @@ with its own seed 1, no snapshots; ``seeds = K`` runs seeds 1..K).
 Left: x versus ln t. Gamma is fitted from the spacing of the late maxima in ln s
 (:func:`piston_cli.analysis.oscillations.extract_Gamma`, Savitzky-Golay smoothing over a quarter
 period) over the window t_from = 3e3 (~2 t0, after the initial random phase) to the first time the
-smoothed |xi| exceeds Lx/10 (the linear regime |xi| << Lx/2, physics.md 6), and printed beside the
-analytic Gamma = M gamma^2 / (16 N). With K seeds the mean and standard deviation over the K
-realizations are quoted (single runs scatter by ~10%); the fitted maxima of the shown run are marked.
+smoothed |xi| exceeds Lx/10 (the linear regime |xi| << Lx/2, docs/theory.md section 3), and printed
+beside the analytic Gamma = M gamma^2 / (16 N). With K seeds the mean and standard deviation over
+the K realizations are quoted (single runs scatter by ~10%); the fitted maxima of the shown run are
+marked.
 
 Right: MD against the linear theory started from the MD state at t* = 1e5 (~70 t0, marked):
 the reference state is self-similar, so starting at t* is the same as starting at t = 0 with

@@ -22,11 +22,11 @@ at every sample and, respectively, every piston event and every 1024 events); "m
 times the initial collision rate; inelastic collapse or a jam); "interrupted". A stop other than t_end
 and interrupted appends one last sample at the stop time.
 
-Observables (physics.md 2): see :data:`MD_OBSERVABLES`. ``left/force`` is the impulse the left gas
-gave the piston (pushing it to +x) per unit time over each sampling interval, ``right/force`` the
-same for the right gas (pushing to -x) plus the reservoir force F2 = P2 Ly when P2 is set; the
-first sample has force 0 (plus F2). ``energy/piston`` is M V^2/2 only; with a reservoir the work
-F2 (X(0) - X) is not included, so kinetic + piston + dissipated + F2 X is the conserved sum.
+Observables (docs/theory.md P2): see :data:`MD_OBSERVABLES`. ``left/force`` is the impulse the left
+gas gave the piston (pushing it to +x) per unit time over each sampling interval, ``right/force``
+the same for the right gas (pushing to -x) plus the reservoir force F2 = P2 Ly when P2 is set; the
+first sample has force 0 (plus F2). ``energy/piston`` is M V^2/2 only; with a reservoir the work F2
+(X(0) - X) is not included, so kinetic + piston + dissipated + F2 X is the conserved sum.
 ``events`` counts every event of the queue (collisions, wall and piston contacts, cell crossings,
 zone changes and re-predictions of stale events); cell crossings run at ticks in dilute chambers
 (kernel.py, "deferred crossings") are not queue events: they are counted in the output's

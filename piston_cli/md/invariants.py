@@ -1,7 +1,7 @@
 """Checks of the MD invariants on recorded output (tests and diagnostics).
 
-physics.md 1-3: no two disks of a chamber overlap, every disk lies on its own side of the piston
-and inside the box, the piston lies inside the box, and kinetic + piston + dissipated energy
+docs/theory.md P1-P3: no two disks of a chamber overlap, every disk lies on its own side of the
+piston and inside the box, the piston lies inside the box, and kinetic + piston + dissipated energy
 (+ F2 X with a pressure reservoir) stays at its initial value.
 """
 

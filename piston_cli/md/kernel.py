@@ -111,7 +111,7 @@ def _specialised(pyfunc, name, **constants):
 INLINED_SOURCES = {
     "intrinsics.py": "1f951349a6fe9ba4",
     "queue.py": "950033589fd5eda1",
-    "rules.py": "8a89ebd7098d954f",
+    "rules.py": "08cb092bc890a2a2",
     "simd.py": "72beee2b03aecb21",
 }
 

@@ -1,4 +1,4 @@
-"""Collision rules and contact-time solvers of the event-driven MD (physics.md section 3).
+"""Collision rules and contact-time solvers of the event-driven MD (docs/theory.md section P3).
 
 Pure, jitted, scalar functions: they take velocities (and geometry) and return new velocities or
 times; they touch no array. The kernel (``kernel.py``) inlines them in its event loop, the tests
@@ -22,7 +22,7 @@ INF = math.inf
 
 @njit(cache=True, inline="always", error_model="numpy")
 def disk_disk(vix, viy, vjx, vjy, nx, ny, alpha):
-    """Disk-disk collision with normal restitution ``alpha`` (physics.md 3).
+    """Disk-disk collision with normal restitution ``alpha`` (docs/theory.md P3).
 
     ``(nx, ny)`` is the unit normal (r_i - r_j) / sigma at contact and g = v_i - v_j. The pair must
     be approaching (g.n < 0); equal masses are assumed:
@@ -43,7 +43,7 @@ def disk_disk_loss(gn, alpha, m):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def disk_piston(u, V, m, M):
-    """Elastic disk-piston collision along x (physics.md 3). Returns (u', V').
+    """Elastic disk-piston collision along x (docs/theory.md P3). Returns (u', V').
 
     u' = ((m - M) u + 2 M V)/(m + M), V' = ((M - m) V + 2 m u)/(m + M); for M = inf u' = 2V - u
     and V' = V. The disk's y velocity is unchanged (not an argument).

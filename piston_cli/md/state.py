@@ -1,4 +1,4 @@
-"""MD state arrays and the initial placement (physics.md section 1).
+"""MD state arrays and the initial placement (docs/theory.md section P1).
 
 The state of the event-driven engine is a handful of flat numpy arrays (disk positions,
 velocities, side, time of the last collision) plus the piston (X, V). :func:`initial_state`

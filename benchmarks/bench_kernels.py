@@ -37,9 +37,8 @@ from piston_cli.md import queue as Qm
 
 CALLS = 2_000_000
 #: the kernels timed here inline the engine's (predict, the queue), and numba's cache would not
-#: see a change there (kernel.INLINED_SOURCES): a cached copy of these timers with the old
-#: predict inlined ran against a new cell layout and crashed (a scratch copy, in an experiment
-#: of the tenth round). They compile in seconds, so they are not cached.
+#: see a change there (kernel.INLINED_SOURCES), so a cached copy could run a stale predict
+#: against a new layout. They compile in seconds, so they are not cached.
 OPTS = dict(K.NO_NRT, cache=False)
 
 

@@ -226,15 +226,11 @@ def bench_large(repeat, N=1_000_000, eta=0.5, t_end=2.0, rounds=3):
     cost ratio is that of the event loops' steady state (setup excluded, syncs included): in
     each of ``rounds`` rounds an N = 1e4 and an N = 1e6 engine run in alternating slices of
     ~0.6 s (paired_ratio), the N = 1e6 one for 3.4e7 events (t ~ 7: two syncs, at their share
-    of a long run). The hosts have slow phases of seconds to minutes (within one round the
-    slices' own ratios spread over 1.8-3.6x), and the CPU and memory phases are independent
-    (fourteenth round): separate runs minutes apart gave ratios from 1.77 to 2.56 in one
-    session. The median of the rounds is printed with their range, and per round also the
-    ratio of the two sides' fastest slices. (Until the fifteenth round each round was a best-of-3
-    N = 1e4 reference right before one N = 1e6 run: the best of three on one side only, and the
-    two sides minutes apart. With the fifteenth round's code that way gave 2.32x and 2.36x in two
-    calls, the paired way 1.90-1.99x in the same hour; the N = 1e6 rates were alike, the N = 1e4
-    best-of-3 ran 10-20 % above the N = 1e4 slices' mean.)"""
+    of a long run). The hosts have slow phases of seconds to minutes, and their CPU and memory
+    phases are independent, so separate runs minutes apart give very different ratios; pairing
+    the slices gives both sides the same phases, and a best-of-N on one side only would bias
+    the ratio. The median of the rounds is printed with their range, and per round also the
+    ratio of the two sides' fastest slices."""
     cfg = scene(N, eta, 1.0, t_end)
     rate, res = bench_rate("large", cfg, repeat)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -264,8 +260,7 @@ def warm_cpu(seconds=3.0):
 def probe() -> float:
     """The machine's current speed for this code: M coll/s of a small dense gas whose rows fit in
     L2 (N = 2000, ~0.2 s). Printed around every benchmark: the project's hosts have slow phases
-    (the AMD EPYC host ran the N = 1e4 loop at 1.17-1.71 M coll/s within minutes), and a figure
-    is comparable with another only at a similar probe."""
+    of seconds to minutes, and a figure is comparable with another only at a similar probe."""
     return steady_rate(scene(2000, 0.5, 1.0, 20.0))[0] / 1e6
 
 
@@ -274,9 +269,8 @@ def main(argv=None):
     ap.add_argument("names", nargs="*", default=["dense", "dilute", "cooling", "fig1", "fig1collapse"])
     ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args(argv)
-    # warm the numba cache, then the CPU (a process's first seconds of work were often slower
-    # on this VM: the first of six back-to-back N = 1e4 loops ran at 1.45 M coll/s, the fourth
-    # at 1.98)
+    # warm the numba cache, then the CPU (a process's first seconds of work are often slower
+    # on the project's VMs)
     run_in_memory(scene(200, 0.3, 0.9, 1.0))
     warm_cpu()
     for name in a.names:

@@ -117,8 +117,8 @@ def test_checkpoint_written_atomically(tmp_path):
 
 
 def test_checkpoint_streams_to_disk(tmp_path):
-    """A checkpoint is written straight into its file: building the zip in memory first cost a
-    N = 1e6 run ~390 MB of peak RSS (953 -> 560 MB, docs/performance.md)."""
+    """A checkpoint is written straight into its file: building the zip in memory first would
+    add ~400 MB to the peak RSS of an N = 1e6 run."""
     import tracemalloc
 
     from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint

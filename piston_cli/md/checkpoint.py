@@ -28,7 +28,7 @@ def write_checkpoint(path: Path, arrays: dict[str, np.ndarray], header: dict,
                      durable: bool = True) -> None:
     """Atomically write ``arrays`` and ``header`` (JSON-able) to ``path``.
 
-    ``durable=False`` skips the two fsyncs (3.6 of the 5.5 ms at N = 1e4): the rename is still
+    ``durable=False`` skips the two fsyncs (most of the write's time): the rename is still
     atomic and the file survives a kill of the process (it is in the page cache), but a crash
     of the machine may lose or truncate it; for a state that costs nothing to make again (the
     engine's checkpoint of a run's initial state)."""
@@ -38,8 +38,8 @@ def write_checkpoint(path: Path, arrays: dict[str, np.ndarray], header: dict,
     payload = dict(arrays)
     payload["header"] = np.frombuffer(json.dumps({"format": FORMAT, **header}).encode(), np.uint8)
     # streamed into the file (numpy copies at most 16 MiB of an array at a time), not built in
-    # a BytesIO first: that held 1.5x the payload (80 MB at N = 1e6) and raised a 1e6 run's
-    # peak RSS from 560 to 953 MB (docs/performance.md)
+    # a BytesIO first, which would hold 1.5x the payload and add ~400 MB to an N = 1e6 run's
+    # peak RSS
     try:
         with open(tmp, "wb") as f:
             np.savez(f, **payload)

@@ -96,13 +96,10 @@ def stall_window(cfg: RunConfig) -> float:
 
 
 #: with the default md.sync_events the sync interval is at least this many events per disk: a
-#: sync (advance, renumber, rebuild) costs O(N), ~0.3 s at N = 1e6, so a fixed 2**20 events
-#: between syncs would spend 15-25 % of a large run in rebuilds. 16 (was 8; measured at N = 1e6,
-#: area fraction 0.5, over 24 M collisions: 0.854 -> 0.876 M coll/s including the syncs) puts a
-#: sync every ~11 s of a dense N = 1e6 run and every ~50 s of a dilute one (area fraction 0.03:
-#: its events, with the crossings run at ticks, cost ~3.2 us), so checkpoints (written at sync
-#: points) still come about every minute. The loop does not slow down between syncs (the
-#: renumbering's locality lasts: 50 events per disk without a sync ran at an unchanged rate)
+#: sync (advance, renumber, rebuild) costs O(N), so a fixed 2**20 events between syncs would
+#: spend a large share of a large run in rebuilds. 16 keeps the syncs to a few per cent of the
+#: loop and still brings a checkpoint (written at sync points) about every minute of an N = 1e6
+#: run; the renumbering's locality lasts that long, so the loop does not slow down between syncs
 SYNC_EVENTS_PER_DISK = 16
 
 
@@ -128,8 +125,7 @@ CELL_OCCUPANCY = 0.7
 #: deferred crossings (kernel.py) on a side whose cells are at least this many sigma wide
 DEFER_MIN_WIDTH = 1.5
 #: mean number of disks per cell aimed at where that gives cells wide enough to defer crossings
-#: (dilute benchmark, area fraction 0.03: 0.3 / 0.4 / 0.5 / 0.7 -> 0.93 / 0.94 / 0.92 / 0.86 M
-#: coll/s)
+#: (wider cells defer more crossings; the dilute gas runs fastest near 0.4)
 DEFER_OCCUPANCY = 0.4
 #: tolerance per axis, as a fraction of (cell width - sigma) (below 1/2: no collision is missed)
 DEFER_TOLERANCE = 0.45
@@ -201,7 +197,7 @@ def _aligned_zeros(n: int, cols: int = 0, dtype=np.float64) -> np.ndarray:
     """Zeros (8-byte dtype; n elements, or n rows of ``cols`` if cols > 0) whose first element
     sits on a 64-byte boundary (cache-line aligned): rows of 64 bytes then fill one cache line
     each (a plain numpy allocation of this size sits 16 bytes off a line, so every 64-byte row
-    straddled two lines; no measurable effect on the speed, docs/performance.md)."""
+    would straddle two lines; the alignment costs nothing)."""
     size = n * cols if cols > 0 else n
     raw = np.zeros(size + 8, dtype)
     off = (-raw.ctypes.data % 64) // 8
@@ -236,10 +232,9 @@ class _Engine:
         self.DI = self.Df.view(np.int64)
         self.Gf = self.G.reshape(-1)
         self.GF = self.Gf.view(np.float64)
-        # int32 heads (disk indices; MAX_DISKS): at N = 1e6 the heads a run touches are 5.7 MB
-        # instead of 11.4 MB of random accesses, a cell column's three heads straddle a cache
-        # line in 2 of 16 alignments instead of 2 of 8, and the array is 32 MB smaller (N = 1e6
-        # +1.6 % in four runs of each, N = 1e4 unchanged)
+        # int32 heads (disk indices; MAX_DISKS): half the bytes of random accesses of int64
+        # heads, and a cell column's three heads straddle a cache line in 2 of 16 alignments
+        # instead of 2 of 8
         self.head = np.full((2, self.cell_cap), -1, np.int32)
         self.hh, self.hb, self.bt = event_queue.allocate(N + 1, _aligned_zeros)
         # deferred cell crossings (kernel.py): per-disk bucket links, and the ring of buckets
@@ -299,8 +294,8 @@ class _Engine:
         """The state right after a sync (all at the time base): what a checkpoint holds.
 
         The arrays are the engine's own copies, overwritten by the next call (the run keeps only
-        the latest sync's state): fresh copies at every sync cost N = 1e6 runs 0.12-0.17 s of page
-        faults per sync, against 0.03 s for a copy into memory already mapped."""
+        the latest sync's state): fresh copies at every sync would page-fault their memory in again
+        each time, several times the cost of a copy into memory already mapped."""
         src = {"D": self.D, "side": self.G[:self.N, K.SIDE], "perm": self.perm, "S": self.S,
                "I": self.I}
         buf = self._sync_buf
@@ -591,7 +586,7 @@ def _finish(eng: _Engine, status: int, writer, wall0: float) -> MdResult:
     eng.advance_all()
     # no final checkpoint: the runner deletes the checkpoint of a finished run, and a crash
     # before it marks the file completed resumes from the last checkpoint to the same bits (a
-    # final one cost two fsync'd writes, ~5 ms, 2 % of a fig. 1 run; checkpoints
+    # final one would cost two fsync'd writes, a few per cent of a fig. 1 run; checkpoints
     # of older versions marked "finished" are still honoured above)
     return _result(eng, reason, wall0, stall=status == K.ST_STALL)
 

@@ -14,8 +14,7 @@ index of a signed type into ``k + (k < 0 ? len : 0)``: three more instructions p
 and the event loop makes some two hundred accesses per event. An unsigned index skips it, and
 ``ux(k)`` is k retyped as uint64 (the same bits, no instruction). Only for an index known to be
 >= 0: a negative one would read outside the array. The kernels use it on every array index
-that is a variable (an index of constants only, ``S[S_T]``, folds at compile time). Measured:
-N = 1e4 dense +6.3 / +6.4 / +7.2 % (paired, same trajectories).
+that is a variable (an index of constants only, ``S[S_T]``, folds at compile time).
 
 ``int_bits(x)`` and ``float_bits(k)`` reinterpret a float64 as an int64 and back (a move, no
 conversion): the event queue keeps block numbers in its float heap array by their bits
@@ -26,16 +25,13 @@ full neighbour scans collect their candidates for simd.py).
 
 ``first_min16(A, k)`` is (p, m): the minimum m of A[k : k + 16] and the position p of its
 first occurrence, from one 128-byte vector load, a tree of four vector compare-and-selects
-(vminpd) and the trailing zeros of an equality mask: no branch. The event queue's block rescan
-(queue.py, blocks of 16 at N <= 2**18) was a loop of 16 compares and branches; the queue cycle
-at N = 1e4 went 43.5 -> 38.0 ns (bench_kernels) and the dense event loop +2 % (paired). The
-same tree over the 8 children of a heap slot made the queue slower (39 -> 59 ns), both in the
-sift-down and for the runner-up: there the result is the address of the next load, which the
-branchy loop reaches early by predicting its branches, and the children were just written by
-scalar stores, which a wide load cannot take from the store buffer. ``first_min32`` is the
-same tree over 32 doubles, for the blocks of 32 above 2**18 particles (thirteenth round: N =
-1e6 +4.2 / -1.1 / -2.0 / +8.9 % in four sets of 3-4 fresh processes, the same states; until
-then those blocks were rescanned by the loop).
+(vminpd) and the trailing zeros of an equality mask: no branch. It rescans the event queue's
+blocks of 16 (queue.py, N <= 2**18), where a loop of 16 compares and branches costs more. The
+heap's sift-down keeps its scalar loop over a slot's 8 children: there the result is the address
+of the next load, which the branchy loop reaches early by predicting its branches, and the
+children were just written by scalar stores, which a wide load cannot take from the store
+buffer. ``first_min32`` is the same tree over 32 doubles, for the blocks of 32 above 2**18
+particles and the superblocks' block minima.
 
 This module is inlined into the cached kernels of kernel.py and queue.py, whose caches do not
 see changes here: after editing it, update ``INLINED_SOURCES`` in both (tests/test_md_queue.py

@@ -75,11 +75,9 @@ from piston_cli.md.simd import ROW_LAYOUT, pair_times4
 INF = math.inf
 
 #: Options of the kernels that never allocate. ``_nrt=False`` compiles them without numba's
-#: reference-counting runtime: with it, every array bound to a variable across the branches of the
-#: inlined helpers got an atomic NRT_incref/NRT_decref pair that the refcount pruner cannot remove
-#: (numba issue #2350), and those calls took ~44 % of the event loop's samples in a perf profile
-#: (dense benchmark: 1.21 -> 1.6 M coll/s without them). A kernel that tried to allocate would no
-#: longer compile, which is the guarantee we want for the event loop anyway.
+#: reference-counting runtime, whose atomic incref/decref pairs on the inlined helpers' arrays the
+#: refcount pruner cannot remove (numba issue #2350) and which would dominate the loop's profile.
+#: A kernel that tried to allocate no longer compiles, which the event loop must never do anyway.
 NO_NRT = dict(cache=True, error_model="numpy", _nrt=False)
 
 
@@ -90,10 +88,9 @@ def _specialised(pyfunc, name, **constants):
     Without constants: a called (not inlined) copy of an inlined helper, with cache files that
     do not clash with the helper's.
 
-    Why not the alternatives (measured): a run-time flag cost the N = 1e4 loop 2-4 % (the dense
-    target is at the line); a common body with inline="always" called by two thin wrappers
-    doubled the cold compile of fig. 1 (22 -> 41 s); ``numba.literally`` on the flag did not
-    finish compiling."""
+    The alternatives cost more: a run-time flag slows the small-N loop by a few per cent, one
+    inlined body behind two thin wrappers doubles the cold compile, and ``numba.literally`` on
+    the flag does not finish compiling."""
     g = dict(pyfunc.__globals__)
     g.update(constants)
     f = types.FunctionType(pyfunc.__code__, g, name, pyfunc.__defaults__, pyfunc.__closure__)
@@ -104,15 +101,14 @@ def _specialised(pyfunc, name, **constants):
 
 
 #: numba's cache checks only the timestamp of the file that defines a cached function, not of
-#: the modules whose functions are inlined into it: after a change to one of those, the old
-#: compiled loop would be loaded from the cache (it happened: a new queue layout ran with the
-#: old loop and crashed). Their hashes are recorded here, so changing them changes this file
-#: too; tests/test_md_queue.py fails until this table is updated.
+#: the modules inlined into it, so a change to one of those would load a stale compiled loop.
+#: Their hashes are recorded here, so that changing them changes this file too;
+#: tests/test_md_queue.py fails until this table is updated.
 INLINED_SOURCES = {
-    "intrinsics.py": "1f951349a6fe9ba4",
-    "queue.py": "950033589fd5eda1",
+    "intrinsics.py": "b4b5b8f1601f2a94",
+    "queue.py": "9a217b9bd2f0325d",
     "rules.py": "08cb092bc890a2a2",
-    "simd.py": "72beee2b03aecb21",
+    "simd.py": "c5f56417319a632f",
 }
 
 # ---- per-disk float columns D[i, :] (one 64-byte line: what a neighbour scan reads is here,
@@ -182,10 +178,8 @@ ST_BUDGET, ST_BUFFER, ST_SNAPSHOT, ST_SYNC, ST_END = 0, 1, 2, 3, 4
 ST_WALL_DISTANCE, ST_TEMPERATURE_RATIO, ST_MAX_EVENTS, ST_STALL = 5, 6, 7, 8
 
 #: above this many disks the engine sets Q[Q_LOOKAHEAD]: the loop's pipeline of prefetches
-#: pays where the rows no longer fit in the caches. Fourteenth round, AMD EPYC host (1 MiB L2 per
-#: core; dense gas, the two loops alternating in one process): N = 1e4 -10-15 %, 1.5e4 +0-6 %,
-#: 2e4 -4 to +36 %, 2.5e4 +33-59 %, 3e4 +10-51 %, 5e4 +40-100 %, 7e4 +52-112 %. (It was
-#: 75,000 from the fifth round, on an Intel host with 2 MiB of L2: 7e4 -0.5 %, 3e4 -6 %.)
+#: pays where the rows no longer fit in the L2 cache; below, its own instructions cost more than
+#: the misses it hides.
 LOOKAHEAD_N = 20_000
 #: the temperature-ratio stop is checked every this many events (and at every sample)
 TRATIO_CHECK_EVENTS = 1024
@@ -289,10 +283,9 @@ def _scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D):
 def _buf_cell(buf, n, j, i, t, x, y, u, w, sigma2, best, bj, D, DI):
     """Append the list of disks starting at j to buf (n used), timing the buffer against disk i
     whenever it fills up. Returns (n, best, bj). The first disk goes in without a branch on
-    whether the cell is empty (a coin flip in a dilute gas: 67 % of its cells are; eleventh
-    round, dilute +2-6 %, dense +3-4 %, N = 1e6 +8 %): the branch is taken only for a second
-    disk or a full buffer. (An empty cell reads disk 0's link, harmlessly: predict runs only
-    for a disk, so there is one.)"""
+    whether the cell is empty (a coin flip for the branch predictor: two thirds of a dilute
+    gas's cells are empty): the branch is taken only for a second disk or a full buffer. (An
+    empty cell reads disk 0's link, harmlessly: predict runs only for a disk, so there is one.)"""
     buf[ux(n)] = j
     n += 1 if j >= 0 else 0
     k = DI[ux(max(j, 0) * ND + LNK)]
@@ -348,8 +341,8 @@ def _scan_strip(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, bj, 
 def _scan_strip_sel(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, bj, bc, D, DI, head):
     """_scan_strip with the three cells from arithmetic and selects, not branches on the
     direction (a coin flip for the branch predictor); the same cells in the same order. For the
-    deferred crossings only (dilute: paired +4.8 % / +2.7 %): in the event loop's partial
-    prediction it cost 8 % at N = 1e6 (paired)."""
+    deferred crossings only: in the event loop's partial prediction at large N the branchy
+    version overlaps the rows' cache misses better."""
     xm = scan < 2
     sgn = 1 - 2 * (scan & 1)
     ix0 = cx + sgn if xm else cx - 1
@@ -495,8 +488,8 @@ def _bucket_try(i, t, tc, dirc, tl, bl, bh, P, S, I):
 def _defer_schedule(i, t, tc, dirc, tcx, tcy, u, w, side, bl, bh, P, S, I):
     """predict's part on a side with deferred crossings: void disk i's deferred crossing, and
     defer its new one (tc after t, in direction dirc; inf: none comes first) if it qualifies.
-    Returns whether it did. Called, not inlined: inlined, it added ~3 s to the event loop's
-    compile time."""
+    Returns whether it did. Called, not inlined, to keep the event loop's compile time down (the
+    call costs less than the seconds of compile an inlined copy adds)."""
     if bl[ux(i * NB + BK)] >= 0:
         _bucket_unlink(i, bl, bh)
     if tc < INF:
@@ -536,8 +529,8 @@ def predict(i, t, scan, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
     if scan < 0:
         best = INF
         bj = -1
-        # (the first disk of each cell was requested before the walk until the tenth round; with
-        # the walk apart from the timing that cost 2-3 %, paired: N = 1e4 dense and dilute)
+        # (no request of the cells' first disks before the walk: with the walk apart from the
+        # timing, it costs more than it hides)
         c = G[ux(i * NG + CELL)]
         if buf[BUF_CELL] == c and buf[BUF_SIDE] == side:
             # the other disk of a collision in the same cell (dilute: 2 in 3 collisions)
@@ -956,10 +949,9 @@ def _piston_event(te, D, G, EI, P, Q, S, I):
     it hit, to re-predict, or -1. The caller re-predicts the piston (piston_full).
 
     The piston's code is called from the event loop, not inlined: numba re-runs its front end
-    on every inlined copy (numba issue #8989), and the piston's inlined helpers made the loop's
-    compile 30.3 s instead of 18.0 (docs/performance.md, twelfth round), while a piston event
-    is at most one in a few events (fig. 1) and none with a fixed piston (the speed
-    benchmarks)."""
+    on every inlined copy (numba issue #8989), and inlined, the piston's helpers would make up
+    a third of the loop's compile, while a piston event is at most one in a few events (fig. 1)
+    and none with a fixed piston (the speed benchmarks)."""
     N = Q[Q_N]
     typ = EI[N * NG + ETYPE]
     if typ == EV_PDISK:
@@ -1035,7 +1027,7 @@ def _move_cell_sel(i, dirn, DI, G, head, Q, I):
 
 #: the queue update as a function of its own (queue.py's is inlined, for the disks' events):
 #: called from the deferred crossings (run_tick), which need it only now and then (inlined
-#: there, it tripled run_tick's compile time), and for the piston's event in the event loop
+#: there, it would triple run_tick's compile time), and for the piston's event in the event loop
 _queue_update_call = _specialised(queue_update.py_func, "_queue_update_call")
 
 
@@ -1104,11 +1096,11 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     # box (at large N every row is a miss): while one disk crosses, the rows and bucket links of
     # the disk three ahead, the cell heads of the one two ahead (its rows requested one disk
     # ago) and the first disks of the next one's strip (its heads requested one disk ago) are on
-    # their way. Dilute, N = 2e5: +25-45 % (paired); N = 1e4, rows in L3: +0-2 %. Reading the
-    # list ahead is safe: crossing disk i changes no bucket link of the disks still ahead in this
-    # list. It goes to a later tick's bucket (possibly this ring slot again, tick k + B, which
-    # now starts empty: this list was detached above), and the only other link it writes is the
-    # back link of that bucket's first disk, never one of the disks still ahead.
+    # their way. Reading the list ahead is safe: crossing disk i changes no bucket link of the
+    # disks still ahead in this list. It goes to a later tick's bucket (possibly this ring slot
+    # again, tick k + B, which now starts empty: this list was detached above), and the only
+    # other link it writes is the back link of that bucket's first disk, never one of the disks
+    # still ahead.
     nxt = bl[ux(i * NB + BN)] if i >= 0 else -1
     nxt2 = bl[ux(nxt * NB + BN)] if nxt >= 0 else -1
     if nxt2 >= 0:
@@ -1130,8 +1122,8 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
         #      within the tolerance; unlinked from its bucket above): move it to its new cell,
         #      scan the newly adjacent cells, and change its event (and the queue) only if that
         #      found an earlier collision or if its next crossing cannot be deferred too. Written
-        #      here, not as an inlined helper: numba's inliner deep-copies a helper's IR, and this
-        #      one's copy was 1-2 s of run_tick's compile (7.9-8.1 -> 5.9-6.8 s, the same code)
+        #      here, not as an inlined helper: numba's inliner deep-copies a helper's IR, which
+        #      would add a second or two to run_tick's compile.
         _advance(i, tp, D)
         dirn = bl[ux(i * NB + BD)]
         bl[ux(i * NB + BK)] = -1
@@ -1149,9 +1141,8 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
         # its event is not a crossing, the one event that keeps the cache; a crossing made an
         # event below comes before the old event, and its partial prediction finds the old wall
         # or cached collision again.) Fewer candidates reach the square root and fewer caches
-        # are rewritten: dilute +5.1 / +1.8 / +3.5 % (paired), the same state. The same
-        # trajectories in exact arithmetic, not always in the last bits: an exact crossing may
-        # find an older cache stale and scan in full (fig. 1 changed; docs/performance.md).
+        # are rewritten. The trajectories are those of exact arithmetic, not always in the last
+        # bits: an exact crossing may find an older cache stale and scan in full.
         side, nx, ny, wx, wy, x, y, u, w, cx, cy = _disk_state(i, D, G, P, Q)
         sigma = P[P_SIGMA]
         te0 = et[ux(i)]
@@ -1182,9 +1173,9 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
             EI[ux(i * NG + ETYPE)] = EV_CELL
             EI[ux(i * NG + EPART)] = dirc
             changed = True
-        # the event changed for 12 % of the crossings (dilute benchmark), always to an earlier
-        # one but for a crossing time rounded past the old event: the queue's decrease (inlined)
-        # instead of its whole update (a call): dilute +1.5 / +2.0 / +1.0 % (paired)
+        # the event changes for about one crossing in eight, almost always to an earlier time:
+        # the queue's inlined decrease serves that case, its whole update (a call) the rest
+        # (a crossing time rounded past the old event)
         if changed:
             if et[ux(i)] <= te0:
                 queue_lower(i, et, hh, hb, bt)
@@ -1224,10 +1215,9 @@ def _event_cell(i, G, EI, Q):
 @njit(cache=True, inline="always", error_model="numpy")
 def _prefetch_heads(i, c, w, G, head, Q):
     """Request the cell-head lines of the (2 w + 1) x (2 w + 1) cells around cell c of disk i's
-    side: both ends of each column's 2 w + 1 heads (int32; 12 bytes for w = 1, on two lines in 2
-    of 16 alignments: requesting both ends measured +2-7 % at N = 1e6 with int64 heads, three
-    paired runs of three). w = 2 covers the neighbourhood of a partner in any adjacent cell too
-    (see the look-ahead's second stage)."""
+    side: both ends of each column's 2 w + 1 heads (int32; the 12 bytes for w = 1 straddle two
+    lines in 2 of 16 alignments, hence both ends). w = 2 covers the neighbourhood of a partner
+    in any adjacent cell too (see the look-ahead's second stage)."""
     s = G[ux(i * NG + SIDE)]
     ny = Q[ux(Q_NY + s)]
     last = head.shape[1] - 1
@@ -1407,9 +1397,8 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         # ---- common tail: re-predict the disks named above, then restore the queue for them,
         #      then the piston (look-ahead: the partner's 9 first disks were requested with the
         #      event's own, one event ago). Both predictions come before both queue updates: the
-        #      same results (a prediction reads no queue), and the second scan's loads no longer
-        #      wait behind the first update's heap walk (N = 1e6 +3.2 %, N = 1e4 +3 % within the
-        #      noise, four and five runs each).
+        #      same results (a prediction reads no queue), and the second scan's loads do not wait
+        #      behind the first update's heap walk.
         buf[BUF_CELL] = -1  # the event may have moved a disk: the second prediction may reuse
         for k in range(2):  # the first one's neighbours, no earlier ones
             idx = p1 if k == 0 else p2
@@ -1419,10 +1408,9 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                     Q, S, I)
         # look-ahead: the last stage of the pipeline (below) for the next event as guessed at the
         # end of the last one, issued before the queue updates, whose heap walks at N = 1e6 miss
-        # the caches: its requests then overlap with them (+3.9 %, four processes each). Not
-        # when the guess is one of this event's disks (a mirror image, which the collision voids:
-        # rare, the guesses skip them); the stage runs after the updates if the queue names
-        # another event.
+        # the caches: its requests then overlap with them. Not when the guess is one of this
+        # event's disks (a mirror image, which the collision voids: rare, the guesses skip
+        # them); the stage runs after the updates if the queue names another event.
         if lookahead and guess >= 0 and guess != p1 and guess != p2:
             _prefetch_next_event(guess, N, D, G, EI, et, hh, hb, bt, head, Q)
         for k in range(2):
@@ -1451,21 +1439,16 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         # the queue changes little at the top from one event to the next, so the guesses are
         # mostly right; a wrong one costs a wasted request, never a different result. The cells
         # are those the event will read (_event_cell: for a crossing, around the cell it crosses
-        # into, which its strip scan and cell move read; around its old cell the new strip was
-        # missed: +1-6 % at N = 1e6).
+        # into, which its strip scan and cell move read; around its old cell the new strip would
+        # be missed).
         if lookahead:
             nt = queue_top(hh, hb)[0]
             r1, r2 = queue_next_two(hh, hb)
             # A collision's mirror image, the partner's own event (the same collision, at the
             # same time), never comes: the collision re-predicts the partner. Where it is among
             # the guesses, the events after it move up one stage and the fourth block fills the
-            # last (at N = 1e6 the next event's mirror comes second in 6.4 % of the events, the
-            # second's third in 5.9 %). Before, the event after a mirror ran without its second
-            # stage and the one after that without its third; the next event's guess was wrong
-            # in 6.5 % of the events, now in 0.13 %. N = 1e6 +4.8 / +4.9 % (four and five
-            # processes, the same state). A stale event's partner is skipped too: a wasted guess.
-            # (Skipping mirrors lost 4 % on the Intel host of the seventh round, before the
-            # superblocks.)
+            # last, so that every stage serves an event that comes (a mirror is among the guesses
+            # in about one event of sixteen). A stale event's partner is skipped too: a wasted guess.
             if nt < N and EI[ux(nt * NG + ETYPE)] == EV_DISK and EI[ux(nt * NG + EPART)] == r1:
                 r1 = r2
                 r2 = queue_fourth(hh, hb)
@@ -1482,9 +1465,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                     queue_prefetch_record(pj, hh, hb)  # read by the next stage
                     # the 5 x 5 cells around r1's: its partner's 3 x 3 among them, so that the
                     # next stage can request the partner's first disks, an event before its
-                    # scan instead of at the start of the collision's tail (N = 1e6 +6.1 /
-                    # +10.7 / +6.2 % in slower memory phases, -4.7 / -3.1 % in a faster one,
-                    # 4-6 fresh processes each, the same state)
+                    # scan instead of at the start of the collision's tail
                     w = 2
                 _prefetch_heads(r1, _event_cell(r1, G, EI, Q), w, G, head, Q)
             if nt != guess or nt == p1 or nt == p2:
@@ -1514,7 +1495,7 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
 
 
 #: predict as a function of its own for rebuild (N calls per sync, the call costs nothing
-#: there): inlined, it was a second copy of the whole prediction to compile (-1.1 s). Copies
+#: there): inlined, it would be a second copy of the whole prediction to compile. Copies
 #: under names of their own (_specialised) get cache files of their own.
 _predict_call = _specialised(predict.py_func, "_predict_call")
 run_block = _specialised(_run_block, "run_block")

@@ -4,16 +4,15 @@ numba compiles one function at a time in a process (it holds one compiler lock).
 the first MD run would compile its kernels in the order it meets them: the placement, the
 renumbering and ``rebuild`` with its copy of the prediction, then the event loop, ``run_block``
 with the kernels it calls. :func:`start`, called when a run begins, launches ``python -m <this
-module>``, which compiles rebuild's prediction first (:func:`compile_predict`, ~4-5 s on the AMD
-host of docs/performance.md) and then the loop (~11-17 s) into the on-disk cache. Meanwhile the
-run compiles the kernels that the loop calls (:func:`compile_callees`, ~9 s), which the child's
-type inference needs only ~12 s after it started and then loads from the cache, then the
+module>``, which compiles rebuild's prediction first (:func:`compile_predict`) and then the loop
+(the longest compile) into the on-disk cache. Meanwhile the run compiles the kernels that the
+loop calls (:func:`compile_callees`), which the child's type inference needs only after its
+front end has run and then loads from the cache, then the
 placement, the renumbering and rebuild (which loads the prediction); :func:`wait`, called before
 the first block of events, compiles what the run needs after the loop (:func:`compile_after_loop`)
 and waits for the child, and the run then loads the loop from the cache instead of compiling
-it. Both processes compile with the cyclic garbage collector paused (:func:`gc_paused`). Cold
-fig. 1 on the AMD host: 19-28 s, against 34-42 s for the eleventh round's scheme in the same
-phase of the host (docs/performance.md, twelfth round).
+it. Both processes compile with the cyclic garbage collector paused (:func:`gc_paused`). The
+run's wait on a cold cache is thus the longest of the two chains, not their sum.
 
 Nothing depends on it for correctness: numba writes its cache files atomically (a temporary file
 renamed), so two processes compiling one kernel are safe, and if the second process fails or is
@@ -59,11 +58,9 @@ WAIT_SECONDS = 600.0
 def gc_paused():
     """The cyclic garbage collector paused for the duration (as it was, after). For numba's
     compiles on a cold cache: its front end builds large graphs of IR objects (copied again for
-    every inlined helper), and the collector's full passes over them took a quarter of a
-    compile: the event loop 20.5-24.2 -> 15.5-17.5 s, its callees 14.9-17.4 -> 12.4-15.2 s
-    (docs/performance.md, twelfth round). Reference counting still frees everything outside a
-    cycle; the cycles (~170 MB of peak RSS for the event loop's compile) are freed by the
-    collector's next passes."""
+    every inlined helper), and the collector's full passes over them would take about a quarter
+    of a compile. Reference counting still frees everything outside a cycle; the cycles (~170
+    MB of peak RSS for the event loop's compile) are freed by the collector's next passes."""
     was = gc.isenabled()
     gc.disable()
     try:
@@ -210,10 +207,10 @@ def compile_callees() -> None:
     meets them: record_sample, the stop check, run_tick (with the queue update and piston check
     it calls), the piston's event and its re-prediction, the zone. Done by the run right after
     it starts the second process, which first compiles the prediction that rebuild calls (for
-    this process, compile_predict) and then spends ~7 s importing, inlining and renaming (SSA)
-    run_block's IR before its type inference needs these: it then loads them from the cache
-    instead of compiling them (~10 s off the compile's critical path; a kernel not ready in
-    time is compiled by both)."""
+    this process, compile_predict) and then spends seconds importing, inlining and renaming
+    (SSA) run_block's IR before its type inference needs these: it then loads them from the
+    cache instead of compiling them, off the compile's critical path (a kernel not ready in time
+    is compiled by both)."""
     a = _loop_args()
     D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I = a[:16]
     outt, out, outi = a[18:21]
@@ -251,7 +248,7 @@ def predict_call_types() -> tuple:
 
 def compile_predict() -> None:
     """Compile (or load) the prediction that rebuild calls (_predict_call): the second process's
-    first job (~4 s), done while the run compiles the loop's callees; the run's rebuild, ~8 s
+    first job, done while the run compiles the loop's callees; the run's rebuild, which comes
     later, loads it from the cache."""
     K._predict_call.compile(predict_call_types())
 
@@ -277,7 +274,7 @@ def main(argv: list[str]) -> NoReturn:
     compile_predict()
     _loop(lookahead).compile(loop_types())
     # the cache files are written (atomically, numba renames them); end now: the interpreter's
-    # teardown of the compiler's objects took ~1.3 s, and the run waits for this exit
+    # teardown of the compiler's objects takes about a second, and the run waits for this exit
     sys.stderr.flush()
     os._exit(0)
 

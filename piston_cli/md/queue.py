@@ -17,17 +17,17 @@ Why: the disks are renumbered in cell order at every sync point, so a block is a
 of space and a collision touches one or two blocks; only a change of a block's minimum reaches
 the heap, which is N / B long. An update of a particle that is not its block's minimum and
 stays above it costs two compares; the particle that was the minimum (always the case for the
-event just processed) rescans its block, B contiguous doubles. At N = 1e6 the heap over the
-31,250 blocks (500 KB) no longer stays cached while the disks' rows stream through the L2, and
-the sift-down after every event cost ~150 ns (fourteenth round): the superblocks' heap has 977
-slots, and the event's superblock rescan reads 4 lines requested an event early.
+event just processed) rescans its block, B contiguous doubles. At N = 1e6 a heap over the
+31,250 blocks (500 KB) does not stay cached while the disks' rows stream through the L2, so the
+sift-down after every event would miss; the superblocks' heap has 977 slots and stays cached,
+and the event's superblock rescan reads 4 lines requested an event early.
 
 Slot k of the heap (root 0, children 8k+1..8k+8) has its key at hh[2 (k + HOFF)] and its
 element (block or superblock) at hh[2 (k + HOFF) + 1], an int64 stored in the float array by
-its bits (intrinsics.float_bits, read back with int_bits: a move, where a float -> int
-conversion sat on the path of every heap write); with HOFF = 3 the eight children of a slot fill two adjacent 64-byte-aligned lines (the
-engine aligns hh). hb is one flat int64 array (block b at 2 b, 2 b + 1: a shift where a 2-d
-index multiplied by a stride read from memory).
+its bits (intrinsics.float_bits, read back with int_bits: a move, not a float -> int conversion
+on the path of every heap write); with HOFF = 3 the eight children of a slot fill two adjacent
+64-byte-aligned lines (the engine aligns hh). hb is one flat int64 array (block b at 2 b,
+2 b + 1: a shift, where a 2-d index would multiply by a stride read from memory).
 Ties are broken by position (the lower particle index in a block scan, the heap's own order
 between blocks), so the order of events is a function of the state: runs are reproducible.
 
@@ -50,7 +50,7 @@ INF = math.inf
 
 #: the hashes of the modules inlined into this module's cached kernels (see kernel.py's table)
 INLINED_SOURCES = {
-    "intrinsics.py": "1f951349a6fe9ba4",
+    "intrinsics.py": "b4b5b8f1601f2a94",
 }
 
 #: options of these kernels: no allocation, hence no reference counting (kernel.NO_NRT)
@@ -72,11 +72,9 @@ SUPER_SHIFT = 5  # the superblock rescan is intrinsics.first_min32: 32 blocks
 def block_shift(n: int) -> int:
     """log2 of the block length for n particles: 16 up to 2**18 particles, 32 above.
 
-    Measured (docs/performance.md): at N = 1e4 blocks of 16 are 4-5 % faster than 32 (a shorter
-    rescan; the heap over N/16 blocks is in L1 anyway), at N = 1e6 blocks of 32 are 2 % faster
-    (the heap over the blocks stays at 500 KB, inside L2); 64 is slower at N = 1e4. Both
-    sizes are rescanned by a vector tree (first_min16, first_min32; with it, blocks of 16 at
-    N = 1e6 ran at 0.81 / 0.93 of blocks of 32, thirteenth round)."""
+    Small N takes the shorter rescan (the heap over N/16 blocks is in L1 anyway); large N the
+    smaller heap (over the blocks of 32 it stays inside L2). Both sizes are rescanned by a
+    vector tree (first_min16, first_min32)."""
     return 4 if n <= (1 << 18) else 5
 
 
@@ -84,13 +82,11 @@ def super_shift(n: int) -> int:
     """log2 of the superblock length (in blocks) for n particles: none (0) up to SUPER_N
     particles, 32 blocks above.
 
-    Why (fourteenth round, a cycle counter around the loop's parts at N = 1e6): the event just
-    processed always moves its block's minimum later, and the heap over 31,250 blocks then sifts
-    it down ~5 levels, each two lines that the rows streaming through the L2 have evicted: 148
-    ns per event there against 13-21 ns at N = 1e4, a third of the cost per collision. Over
-    superblocks the heap has 977 slots (16 KB, it stays cached), and the superblock's 32 block
-    minima that the event rescans are 4 contiguous lines, requested an event early like its
-    block (queue_prefetch_block)."""
+    Why: the event just processed always moves its block's minimum later, and a heap over the
+    31,250 blocks of N = 1e6 would sift it down ~5 levels, each two lines that the rows
+    streaming through the L2 have evicted. Over superblocks the heap has 977 slots (16 KB, it
+    stays cached), and the superblock's 32 block minima that the event rescans are 4 contiguous
+    lines, requested an event early like its block (queue_prefetch_block)."""
     return SUPER_SHIFT if n > SUPER_N else 0
 
 
@@ -362,9 +358,9 @@ def queue_prefetch_record(idx, hh, hb):
 def queue_prefetch_rescan(idx, et, hh, hb):
     """Request the cache lines of particle idx's block of ``et`` only if idx is its block's
     minimum, the one case in which its update rescans the block (for the look-ahead's partner of
-    the next event: 0.21 rescans per collision at N = 1e6, ~200 ns each from DRAM; requested
-    for every partner, the 4 lines lost 4.5 %; this way +7.2 / +8.7 %, fourteenth round). Reads
-    the block record: request it one stage earlier (queue_prefetch_record)."""
+    the next event: a rescan from DRAM is slow, while requesting the 4 lines for every partner
+    would cost more than it hides). Reads the block record: request it one stage earlier
+    (queue_prefetch_record)."""
     bsh = int_bits(hh[BSH_AT])
     b = idx >> bsh
     if hb[ux(2 * b + ARG)] == idx:
@@ -435,8 +431,8 @@ def queue_next_two(hh, hb):
     holds only the earliest event, these are the next two events' particles. Used only to
     request rows early; returns the root's particle where a level is missing."""
     n = int_bits(hh[NH_AT])
-    # the root's two earliest children: a loop of its own (_earliest_three's third is not
-    # optimised away: 89 branches instead of 71, -2 % at N = 1e6 within the noise)
+    # the root's two earliest children: a loop of its own (_earliest_three's third would not
+    # be optimised away)
     m1 = 0
     t1 = INF
     m2 = 0

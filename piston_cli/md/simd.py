@@ -13,14 +13,11 @@ Every lane pays the square root and the division (one vsqrtpd and one vdivpd for
 choice is made by selects: no branch.
 
 Why: in the scalar scan each candidate is two or three branches on data (the sign of b, the
-bound, the discriminant), coin flips for the branch predictor, and ~25 instructions. Timed alone
-(bench_kernels.py, disks in random order), a full prediction from the 9 cells went 168 -> 139 ns
-in the dense gas and 192 -> 152 ns in the dilute one; the dense event loop +4-6 % (paired, same
-trajectories). The scans collect their candidates in a buffer first (kernel._buf_cell), four
-rows are read with one 32-byte load each (RX, RY, VX, VY are a row's first four columns) and
-transposed in registers. A scalar version without branches (a square root and a division per
-candidate) made the scan slower (dense 168 -> 190 ns): it is the four lanes per instruction
-that pay for the work no longer skipped.
+bound, the discriminant), coin flips for the branch predictor, and ~25 instructions; four lanes
+per instruction pay for the work that the selects no longer skip (a scalar version without
+branches is slower than the branchy one). The scans collect their candidates in a buffer first
+(kernel._buf_cell), four rows are read with one 32-byte load each (RX, RY, VX, VY are a row's
+first four columns) and transposed in registers.
 
 The prune uses the best time from before the group: a lane the scalar scan would have pruned
 with a best found earlier in the same group is timed instead and then loses the comparison, so

@@ -15,7 +15,7 @@ rebuild, a new time base) every N/2 + 3 events.
 Beyond the horizon a hard-disk gas is chaotic and the two trajectories part: there the engines
 must agree in the statistics (Haff cooling, pressure on a fixed piston, energy balance).
 
-Mutation checked (by hand, in a copy of the tree, not committed): in kernel._collide_disks,
+Mutation checked (by hand, in a copy of the tree, not committed): in kernel.collide_disks,
 ``alpha = 1.0 if elastic else P[P_ALPHA]`` changed to ``... else P[P_ALPHA] * (1.0 - 1e-6)``:
 63 of the 70 step-by-step tests failed (every scene with a disk-disk collision; the 7 that
 passed are the two-disk scenes, one disk per chamber, where no two disks ever meet).
@@ -72,7 +72,7 @@ class FastStepper:
         if defer:  # wide cells, several disks each: crossings deferred to ticks, long scans
             monkeypatch.setattr(engine, "DEFER_MIN_WIDTH", 1.05)
             monkeypatch.setattr(engine, "DEFER_OCCUPANCY", 4.0)
-        eng = engine._Engine(cfg)
+        eng = engine.Engine(cfg)
         if superblocks:
             eng.hh, eng.hb, eng.bt = queue.allocate(eng.N + 1, engine._aligned_zeros, 1, queue.SUPER_SHIFT)
         eng.load_state(st)

@@ -83,8 +83,8 @@ def bucket_try(i, t, tc, dirc, tl, bl, bh, P, S, I):
 def defer_schedule(i, t, tc, dirc, tcx, tcy, u, w, side, bl, bh, P, S, I):
     """predict's part on a side with deferred crossings: void disk i's deferred crossing, and
     defer its new one (tc after t, in direction dirc; inf: none comes first) if it qualifies.
-    Returns whether it did. Called, not inlined: inlined, it added ~3 s to the event loop's
-    compile time."""
+    Returns whether it did. Called, not inlined, to keep the event loop's compile time down (the
+    call costs less than the seconds of compile an inlined copy adds)."""
     if bl[ux(i * NB + BK)] >= 0:
         _bucket_unlink(i, bl, bh)
     if tc < INF:

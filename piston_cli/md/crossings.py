@@ -21,7 +21,7 @@ from piston_cli.md.scans import scan_strip_sel
 
 #: the queue update as a function of its own (queue.py's is inlined, for the disks' events):
 #: called from the deferred crossings (run_tick), which need it only now and then (inlined
-#: there, it tripled run_tick's compile time), and for the piston's event in the event loop
+#: there, it would triple run_tick's compile time), and for the piston's event in the event loop
 queue_update_call = specialised(queue_update.py_func, "queue_update_call")
 
 
@@ -90,11 +90,11 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     # box (at large N every row is a miss): while one disk crosses, the rows and bucket links of
     # the disk three ahead, the cell heads of the one two ahead (its rows requested one disk
     # ago) and the first disks of the next one's strip (its heads requested one disk ago) are on
-    # their way. Dilute, N = 2e5: +25-45 % (paired); N = 1e4, rows in L3: +0-2 %. Reading the
-    # list ahead is safe: crossing disk i changes no bucket link of the disks still ahead in this
-    # list. It goes to a later tick's bucket (possibly this ring slot again, tick k + B, which
-    # now starts empty: this list was detached above), and the only other link it writes is the
-    # back link of that bucket's first disk, never one of the disks still ahead.
+    # their way. Reading the list ahead is safe: crossing disk i changes no bucket link of the
+    # disks still ahead in this list. It goes to a later tick's bucket (possibly this ring slot
+    # again, tick k + B, which now starts empty: this list was detached above), and the only
+    # other link it writes is the back link of that bucket's first disk, never one of the disks
+    # still ahead.
     nxt = bl[ux(i * NB + BN)] if i >= 0 else -1
     nxt2 = bl[ux(nxt * NB + BN)] if nxt >= 0 else -1
     if nxt2 >= 0:
@@ -116,8 +116,8 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
         #      within the tolerance; unlinked from its bucket above): move it to its new cell,
         #      scan the newly adjacent cells, and change its event (and the queue) only if that
         #      found an earlier collision or if its next crossing cannot be deferred too. Written
-        #      here, not as an inlined helper: numba's inliner deep-copies a helper's IR, and this
-        #      one's copy was 1-2 s of run_tick's compile (7.9-8.1 -> 5.9-6.8 s, the same code)
+        #      here, not as an inlined helper: numba's inliner deep-copies a helper's IR, which
+        #      would add a second or two to run_tick's compile.
         advance(i, tp, D)
         dirn = bl[ux(i * NB + BD)]
         bl[ux(i * NB + BK)] = -1
@@ -135,9 +135,8 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
         # its event is not a crossing, the one event that keeps the cache; a crossing made an
         # event below comes before the old event, and its partial prediction finds the old wall
         # or cached collision again.) Fewer candidates reach the square root and fewer caches
-        # are rewritten: dilute +5.1 / +1.8 / +3.5 % (paired), the same state. The same
-        # trajectories in exact arithmetic, not always in the last bits: an exact crossing may
-        # find an older cache stale and scan in full (fig. 1 changed; docs/performance.md).
+        # are rewritten. The trajectories are those of exact arithmetic, not always in the last
+        # bits: an exact crossing may find an older cache stale and scan in full.
         side, nx, ny, wx, wy, x, y, u, w, cx, cy = disk_state(i, D, G, P, Q)
         sigma = P[P_SIGMA]
         te0 = et[ux(i)]
@@ -168,9 +167,9 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
             EI[ux(i * NG + ETYPE)] = EV_CELL
             EI[ux(i * NG + EPART)] = dirc
             changed = True
-        # the event changed for 12 % of the crossings (dilute benchmark), always to an earlier
-        # one but for a crossing time rounded past the old event: the queue's decrease (inlined)
-        # instead of its whole update (a call): dilute +1.5 / +2.0 / +1.0 % (paired)
+        # the event changes for about one crossing in eight, almost always to an earlier time:
+        # the queue's inlined decrease serves that case, its whole update (a call) the rest
+        # (a crossing time rounded past the old event)
         if changed:
             if et[ux(i)] <= te0:
                 queue_lower(i, et, hh, hb, bt)

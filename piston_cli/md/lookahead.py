@@ -29,10 +29,9 @@ def event_cell(i, G, EI, Q):
 @njit(cache=True, inline="always", error_model="numpy")
 def prefetch_heads(i, c, w, G, head, Q):
     """Request the cell-head lines of the (2 w + 1) x (2 w + 1) cells around cell c of disk i's
-    side: both ends of each column's 2 w + 1 heads (int32; 12 bytes for w = 1, on two lines in 2
-    of 16 alignments: requesting both ends measured +2-7 % at N = 1e6 with int64 heads, three
-    paired runs of three). w = 2 covers the neighbourhood of a partner in any adjacent cell too
-    (see the look-ahead's second stage)."""
+    side: both ends of each column's 2 w + 1 heads (int32; the 12 bytes for w = 1 straddle two
+    lines in 2 of 16 alignments, hence both ends). w = 2 covers the neighbourhood of a partner
+    in any adjacent cell too (see the look-ahead's second stage)."""
     s = G[ux(i * NG + SIDE)]
     ny = Q[ux(Q_NY + s)]
     last = head.shape[1] - 1

@@ -154,9 +154,8 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         # ---- common tail: re-predict the disks named above, then restore the queue for them,
         #      then the piston (look-ahead: the partner's 9 first disks were requested with the
         #      event's own, one event ago). Both predictions come before both queue updates: the
-        #      same results (a prediction reads no queue), and the second scan's loads no longer
-        #      wait behind the first update's heap walk (N = 1e6 +3.2 %, N = 1e4 +3 % within the
-        #      noise, four and five runs each).
+        #      same results (a prediction reads no queue), and the second scan's loads do not wait
+        #      behind the first update's heap walk.
         buf[BUF_CELL] = -1  # the event may have moved a disk: the second prediction may reuse
         for k in range(2):  # the first one's neighbours, no earlier ones
             idx = p1 if k == 0 else p2

@@ -180,10 +180,9 @@ def piston_event(te, D, G, EI, P, Q, S, I):
     it hit, to re-predict, or -1. The caller re-predicts the piston (piston_full).
 
     The piston's code is called from the event loop, not inlined: numba re-runs its front end
-    on every inlined copy (numba issue #8989), and the piston's inlined helpers made the loop's
-    compile 30.3 s instead of 18.0 (docs/performance.md, twelfth round), while a piston event
-    is at most one in a few events (fig. 1) and none with a fixed piston (the speed
-    benchmarks)."""
+    on every inlined copy (numba issue #8989), and inlined, the piston's helpers would make up
+    a third of the loop's compile, while a piston event is at most one in a few events (fig. 1)
+    and none with a fixed piston (the speed benchmarks)."""
     N = Q[Q_N]
     typ = EI[N * NG + ETYPE]
     if typ == EV_PDISK:

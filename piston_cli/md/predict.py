@@ -47,8 +47,8 @@ def predict(i, t, scan, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
     if scan < 0:
         best = INF
         bj = -1
-        # (the first disk of each cell was requested before the walk until the tenth round; with
-        # the walk apart from the timing that cost 2-3 %, paired: N = 1e4 dense and dilute)
+        # (no request of the cells' first disks before the walk: with the walk apart from the
+        # timing, it costs more than it hides)
         c = G[ux(i * NG + CELL)]
         if buf[BUF_CELL] == c and buf[BUF_SIDE] == side:
             # the other disk of a collision in the same cell (dilute: 2 in 3 collisions)
@@ -131,6 +131,6 @@ def predict(i, t, scan, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
 
 
 #: predict as a function of its own for rebuild (N calls per sync, the call costs nothing
-#: there): inlined, it was a second copy of the whole prediction to compile (-1.1 s). Copies
+#: there): inlined, it would be a second copy of the whole prediction to compile. Copies
 #: under names of their own (specialised) get cache files of their own.
 predict_call = specialised(predict.py_func, "predict_call")

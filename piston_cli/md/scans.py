@@ -58,10 +58,9 @@ def scan_buf(buf, n, i, t, x, y, u, w, sigma2, best, bj, D):
 def buf_cell(buf, n, j, i, t, x, y, u, w, sigma2, best, bj, D, DI):
     """Append the list of disks starting at j to buf (n used), timing the buffer against disk i
     whenever it fills up. Returns (n, best, bj). The first disk goes in without a branch on
-    whether the cell is empty (a coin flip in a dilute gas: 67 % of its cells are; eleventh
-    round, dilute +2-6 %, dense +3-4 %, N = 1e6 +8 %): the branch is taken only for a second
-    disk or a full buffer. (An empty cell reads disk 0's link, harmlessly: predict runs only
-    for a disk, so there is one.)"""
+    whether the cell is empty (a coin flip for the branch predictor: two thirds of a dilute
+    gas's cells are empty): the branch is taken only for a second disk or a full buffer. (An
+    empty cell reads disk 0's link, harmlessly: predict runs only for a disk, so there is one.)"""
     buf[ux(n)] = j
     n += 1 if j >= 0 else 0
     k = DI[ux(max(j, 0) * ND + LNK)]
@@ -117,8 +116,8 @@ def scan_strip(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, bj, b
 def scan_strip_sel(i, scan, cx, cy, nx, ny, side, t, x, y, u, w, sigma2, best, bj, bc, D, DI, head):
     """scan_strip with the three cells from arithmetic and selects, not branches on the
     direction (a coin flip for the branch predictor); the same cells in the same order. For the
-    deferred crossings only (dilute: paired +4.8 % / +2.7 %): in the event loop's partial
-    prediction it cost 8 % at N = 1e6 (paired)."""
+    deferred crossings only: in the event loop's partial prediction at large N the branchy
+    version overlaps the rows' cache misses better."""
     xm = scan < 2
     sgn = 1 - 2 * (scan & 1)
     ix0 = cx + sgn if xm else cx - 1

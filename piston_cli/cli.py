@@ -208,6 +208,60 @@ def plot(run_file, figure, data_dir, output, seeds):
         click.echo(str(p))
 
 
+def _count_bar(quiet: bool, label: str):
+    """The progress bar of a per-frame command (stderr, only on a terminal and without --quiet)."""
+    if quiet or not sys.stderr.isatty():
+        return None
+    from piston_cli.progress import CountBar
+
+    return CountBar(1, label)
+
+
+@main.command()
+@click.argument("run_file", type=click.Path(dir_okay=False), metavar="RUN.h5")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="OUT.mp4 (imageio-ffmpeg) or OUT.gif (Pillow).")
+@click.option("--color", type=click.Choice(["chamber", "speed"]), default="chamber", show_default=True,
+              help="Disk colour: the chamber each disk starts in, or |v|/v_rms (needs record.snapshot_velocities).")
+@click.option("--fps", type=click.FloatRange(0.5, 60.0), default=10.0, show_default=True, help="Movie frames (snapshots) per second.")
+@click.option("--width", type=click.IntRange(320, 3840), default=1120, show_default=True, help="Frame width in pixels (height 0.43 of it; both rounded to 16).")
+@click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
+def movie(run_file, output, color, fps, width, overwrite, quiet):
+    """Movie of the particle snapshots of RUN.h5, with X(t), T1(t), T2(t) beside."""
+    from piston_cli.movie import make_movie
+
+    bar = _count_bar(quiet, "movie ")
+    try:
+        out, n, (w, h) = make_movie(run_file, output, color=color, fps=fps, width=width,
+                                    overwrite=overwrite, progress=(lambda k, n: (setattr(bar, "total", n), bar(k))) if bar else None)
+    finally:
+        if bar is not None:
+            bar.close()
+    if not quiet:
+        click.echo(f"{out}: {n} frames, {w} x {h} px, {n / fps:.1f} s at {fps:g} fps")
+
+
+@main.command()
+@click.argument("run_file", type=click.Path(dir_okay=False), metavar="RUN.h5")
+@click.option("--format", "fmt", type=click.Choice(["gsd", "xyz"]), help="GSD (HOOMD-blue; OVITO, MDAnalysis) or extended XYZ (ASE, OVITO, VMD) [default: from OUT's suffix].")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Output file (.gsd, .xyz).")
+@click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
+def export(run_file, fmt, output, overwrite, quiet):
+    """Write the particle snapshots of RUN.h5 as GSD or extended XYZ frames."""
+    from piston_cli.export import export as do_export
+
+    bar = _count_bar(quiet, "export ")
+    try:
+        out, n, fmt = do_export(run_file, output, fmt, overwrite=overwrite,
+                                progress=(lambda k, n: (setattr(bar, "total", n), bar(k))) if bar else None)
+    finally:
+        if bar is not None:
+            bar.close()
+    if not quiet:
+        click.echo(f"{out}: {n} frames ({fmt})")
+
+
 # The ensemble commands live in their own module (it imports only click at module level).
 from piston_cli.cli_ensembles import stats, sweep  # noqa: E402
 

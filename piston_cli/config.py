@@ -40,6 +40,7 @@ class RecordConfig:
     t_min: float = 1.0  # first log-spaced sample time
     snapshots: tuple[float, ...] = ()  # times of particle snapshots (MD only)
     snapshot_velocities: bool = False  # also store velocities in snapshots
+    snapshots_per_decade: int | None = None  # MD: log-spaced snapshots from t_min (and t = 0, t_end)
 
 
 @dataclass(frozen=True)
@@ -138,6 +139,7 @@ _TABLES = {
         "t_min": ("float", False, 1.0),
         "snapshots": ("floatlist", False, ()),
         "snapshot_velocities": ("bool", False, False),
+        "snapshots_per_decade": ("int", False, None),
     },
     "ode": {
         "closure": ("str", False, "ideal"),
@@ -328,6 +330,13 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
         if not 0.0 <= t <= top["t_end"]:
             raise ConfigError(f"record.snapshots[{i}] = {t:g}: outside the allowed range [0, t_end] = [0, {top['t_end']:g}]")
     rec["snapshots"] = tuple(sorted(set(rec["snapshots"])))
+    spd = rec["snapshots_per_decade"]
+    if spd is not None:
+        if not 1 <= spd <= 1000:
+            raise ConfigError(f"record.snapshots_per_decade = {spd}: allowed range [1, 1000]")
+        if rec["t_min"] >= top["t_end"]:
+            raise ConfigError(f"record.t_min = {rec['t_min']:g} (the first logarithmic snapshot time): must be "
+                              f"below t_end = {top['t_end']:g}, allowed range (0, t_end)")
 
     # ---- ode
     ode = tables["ode"]

@@ -69,3 +69,41 @@ class ProgressBar:
             self.stream.write("\n")
             self.stream.flush()
             self._drawn = False
+
+
+class CountBar:
+    """A one-line bar over a count of items (frames of a movie or an export): done / total, rate,
+    ETA; redrawn at most every ``min_interval`` seconds, and at the end."""
+
+    def __init__(self, total: int, label: str = "", unit: str = "frames", stream=None,
+                 min_interval: float = 0.2):
+        self.total = max(int(total), 1)
+        self.label, self.unit = label, unit
+        self.stream = stream if stream is not None else sys.stderr
+        self.min_interval = min_interval
+        self.start = time.monotonic()
+        self._last = -math.inf
+        self._drawn = False
+
+    def __call__(self, done: int, total: int | None = None) -> None:
+        now = time.monotonic()
+        if now - self._last < self.min_interval and done < self.total:
+            return
+        self._last = now
+        frac = min(1.0, done / self.total)
+        elapsed = now - self.start
+        eta = elapsed * (1.0 - frac) / frac if frac > 0 else math.inf
+        width = 24
+        filled = int(round(frac * width))
+        bar = "#" * filled + "-" * (width - filled)
+        rate = done / elapsed if elapsed > 0 else 0.0
+        self.stream.write(f"\r{self.label}[{bar}] {done} / {self.total} {self.unit}  {rate:5.1f}/s  "
+                          f"elapsed {_fmt_seconds(elapsed)}  ETA {_fmt_seconds(eta)} ")
+        self.stream.flush()
+        self._drawn = True
+
+    def close(self) -> None:
+        if self._drawn:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._drawn = False

@@ -743,8 +743,12 @@ def is_h5md(path) -> bool:
         return False
 
 
-def read_run(path) -> RunData:
+def read_run(path, particles: bool = True) -> RunData:
     """Read a whole granpiston run file into memory.
+
+    ``particles=False`` leaves the snapshot frames on disk (``positions`` and ``velocities`` are
+    None; ``snapshot_time`` still lists the readable frames): for readers that load one frame at
+    a time (piston_cli/io/frames.py).
 
     Raises :class:`~piston_cli.errors.OutputError` if the file is missing, not HDF5, or not a
     granpiston H5MD file.
@@ -804,13 +808,15 @@ def read_run(path) -> RunData:
                     data.box = (float(e[0]), float(e[1]))
                 if "position" in disks:
                     pos = disks["position"]
-                    parts = [pos["value"][()], pos["time"][()]]
+                    parts = [pos["value"], pos["time"]]
                     if "velocity" in disks:
-                        parts.append(disks["velocity/value"][()])
+                        parts.append(disks["velocity/value"])
                     k = min(len(a) for a in parts + [pos["step"]])
-                    data.positions, data.snapshot_time = parts[0][:k], parts[1][:k]
-                    if len(parts) == 3:
-                        data.velocities = parts[2][:k]
+                    data.snapshot_time = parts[1][:k]
+                    if particles:
+                        data.positions = parts[0][:k]
+                        if len(parts) == 3:
+                            data.velocities = parts[2][:k]
         except (OSError, KeyError) as exc:
             raise OutputError(f"{p}: damaged granpiston H5MD file: {exc}") from exc
     return data

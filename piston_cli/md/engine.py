@@ -51,6 +51,7 @@ from piston_cli.md import precompile
 from piston_cli.md import queue as event_queue
 from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint
 from piston_cli.md.state import MdState, initial_state, species  # noqa: F401 (re-exported)
+from piston_cli.sampling import snapshot_times
 
 MD_OBSERVABLES = observables.MD
 _FLOAT_COLS = {
@@ -468,7 +469,8 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
     wall0 = time.monotonic()
     checkpoint_path = Path(checkpoint_path)
     times = np.ascontiguousarray(np.asarray(times, dtype=np.float64))
-    snaps = np.ascontiguousarray(np.asarray(cfg.record.snapshots, dtype=np.float64))
+    # record.snapshots, plus the log grid of record.snapshots_per_decade (off by default)
+    snaps = np.ascontiguousarray(snapshot_times(cfg.record, cfg.t_end))
     eng = _Engine(cfg)
     if resume:
         arrays, header = read_checkpoint(checkpoint_path)

@@ -331,6 +331,20 @@ def recording(ctx, quick):
             res[(pd, snap)] = (float(np.median(w)), float(np.median(sz)))
             rows.append([pd, "3 (t = 0, 1e6, 1e7)" if snap else "none", len(rs), rs[0]["data"].n_samples,
                          f"{np.median(w):.3g} [{w.min():.3g}, {w.max():.3g}]", f"{np.median(sz) / 1024:.0f}"])
+    # log-spaced snapshots (record.snapshots_per_decade, the movie's frames), at per_decade = 100
+    logs = ctx.sweep("record-log", "configs/fig1.toml", n, [NOSNAP],
+                     vary=["record.snapshots_per_decade=10,100", "record.snapshot_velocities=false,true"])
+    for spd in (10, 100):
+        for vel in (False, True):
+            rs = [r for r in logs if r["index"]["params"]["record.snapshots_per_decade"] == spd
+                  and r["index"]["params"]["record.snapshot_velocities"] == vel]
+            w = np.array([r["index"]["wall_seconds"] for r in rs])
+            sz = np.array([r["size"] for r in rs], float)
+            frames = len(rs[0]["data"].snapshot_time)
+            res[("log", spd, vel)] = (float(np.median(w)), float(np.median(sz)), frames)
+            rows.append([100, f"{spd}/decade: {frames} frames" + (" + velocities" if vel else ""), len(rs),
+                         rs[0]["data"].n_samples, f"{np.median(w):.3g} [{w.min():.3g}, {w.max():.3g}]",
+                         f"{np.median(sz) / 1024:.0f}"])
     t = table(["per_decade", "snapshots", "runs", "samples", "wall/run [s] med [min, max]", "file [KiB]"], rows)
     print(t)
     return dict(table=t, res=res)
@@ -480,7 +494,8 @@ def write_doc(path, scenes, f4, tc, rec, meta):
     a("## Cost of recording\n")
     a("The fig. 1 scene (alpha = 0.99, to t = 1e7), the same seeds for every setting. `per_decade` is the "
       "number of log-spaced samples of every observable per decade of time; snapshots write all disk "
-      "positions.\n")
+      "positions (`N/decade`: `record.snapshots_per_decade`, the frames of `granpiston movie`, with "
+      "t = 0 and t_end).\n")
     a("```")
     a(rec["table"])
     a("```\n")
@@ -586,7 +601,7 @@ def guide(S, f4, tc, rec):
                     "against inelastic collapse in longer dense runs."))
     if rec:
         w = rec["res"]
-        ws = [v[0] for v in w.values()]
+        ws = [w[(pd, snap)][0] for pd in (10, 100, 1000) for snap in (False, True)]
         g.append(f"- **Recording costs nothing measurable at these sizes.** per_decade 10/100/1000 (72/702/7002 "
                  f"samples) cost {w[(10, False)][0]:.2g}/{w[(100, False)][0]:.2g}/{w[(1000, False)][0]:.2g} s per "
                  f"fig. 1 run (all six settings within {100 * (max(ws) / min(ws) - 1):.0f} % of each other, less "
@@ -596,6 +611,16 @@ def guide(S, f4, tc, rec):
                  f"samples); three snapshots of 200 disks add {(w[(100, True)][1] - w[(100, False)][1]) / 1024:.0f} "
                  "KiB. Record 100 per decade (the default of the configs); snapshots only matter for disk space "
                  "in large sweeps.")
+        base = w[(100, False)]
+        l10, l100, l100v = w[("log", 10, False)], w[("log", 100, False)], w[("log", 100, True)]
+        per_frame = (l100[1] - base[1]) / l100[2]
+        g.append(f"- **Log-spaced snapshots (the movie's frames) cost disk space, not time.** "
+                 f"`snapshots_per_decade` 10/100 over the seven decades of fig. 1 give {l10[2]}/{l100[2]} frames and "
+                 f"{(l10[1] - base[1]) / 1024:.0f}/{(l100[1] - base[1]) / 1024:.0f} KiB more file "
+                 f"({per_frame / 1024:.1f} KiB per frame of 200 disks, 16 bytes per disk and frame: N x 16 B x "
+                 f"frames; velocities double it: {(l100v[1] - base[1]) / 1024:.0f} KiB), for a run of "
+                 f"{l10[0]:.2g}/{l100[0]:.2g} s against {base[0]:.2g} s without. A movie of 10 frames per decade "
+                 "is enough to follow a collapse; 10^6 disks at 10 per decade over 7 decades are 1.1 GB.")
     return "\n".join(g)
 
 

@@ -264,3 +264,42 @@ def test_export_errors(run_file, tmp_path):
 
         export(tmp_path / "missing.h5", tmp_path / "y.gsd")
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("stop_after", [3, 40])
+def test_resume_with_log_snapshots_bit_for_bit(tmp_path, monkeypatch, stop_after):
+    """Snapshot stops leave the samples in the kernel's buffer (engine.run_md); an interrupt and a
+    resume in between still give the samples and frames of an uninterrupted run."""
+    from piston_cli.md import engine
+    from piston_cli.md.sink import MemoryWriter, run_in_memory
+    from piston_cli.runtime import RunControl
+
+    class StopAfter(RunControl):
+        def __init__(self, n):
+            super().__init__(checkpoint_every=0.0)
+            self.left = n
+
+        def report(self, t, **info):
+            self.left -= 1
+            if self.left <= 0:
+                self.request_stop("test")
+
+    cfg = from_dict({**SCENE, "t_end": 300.0, "md": {"sync_events": 1000},
+                     "record": {"dt": 1.0, "snapshots_per_decade": 50, "snapshot_velocities": True}})
+    ra, wa = run_in_memory(cfg)
+    monkeypatch.setattr(engine, "REPORT_SECONDS", 0.0)
+    monkeypatch.setattr(engine, "BLOCK_SECONDS", 1e-4)
+    wb = MemoryWriter()
+    rb1, _ = run_in_memory(cfg, checkpoint_dir=tmp_path, control=StopAfter(stop_after), writer=wb)
+    assert rb1.stop_reason == "interrupted" and 0 < rb1.t_final < cfg.t_end
+    # the interrupted file holds every sample up to the stop (the buffer is drained first)
+    assert wb.n_samples == np.count_nonzero(wa.time <= rb1.t_final)
+    rb2, _ = run_in_memory(cfg, checkpoint_dir=tmp_path, resume=True, writer=wb)
+    assert rb2.stop_reason == "t_end"
+    assert np.array_equal(wa.time, wb.time)
+    for k in wa.values:
+        assert np.array_equal(wa[k], wb[k]), k
+    assert len(wa.frames) == len(wb.frames) == len(snapshot_times(cfg.record, cfg.t_end))
+    for (ta, pa, va), (tb, pb, vb) in zip(wa.frames, wb.frames):
+        assert ta == tb and np.array_equal(pa, pb) and np.array_equal(va, vb)

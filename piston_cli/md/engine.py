@@ -502,6 +502,7 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
     coll_per_s = 0.0
 
     def interrupted() -> MdResult:
+        eng.drain(writer)
         writer.flush()
         write_checkpoint(checkpoint_path, last_sync, _header(cfg, False))
         _attrs(eng, writer, "interrupted")
@@ -518,7 +519,11 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
         dt = time.monotonic() - c0
         if status == K.ST_BUDGET:
             budget = int(min(max(budget * BLOCK_SECONDS / max(dt, 1e-4), 1000), 50_000_000))
-        eng.drain(writer)
+        # a snapshot stop leaves the samples in the kernel's buffer (drained when it is full, at
+        # sync points before a checkpoint, at budget stops and at the end): a drain per frame cost
+        # ~15 ms of h5py calls, 10x the frame itself, at 100 frames per decade
+        if status != K.ST_SNAPSHOT:
+            eng.drain(writer)
         if status == K.ST_SNAPSHOT:
             k = int(eng.I[K.I_ISNAP])
             pos, vel = eng.positions(float(snaps[k]))

@@ -331,7 +331,11 @@ def recording(ctx, quick):
             res[(pd, snap)] = (float(np.median(w)), float(np.median(sz)))
             rows.append([pd, "3 (t = 0, 1e6, 1e7)" if snap else "none", len(rs), rs[0]["data"].n_samples,
                          f"{np.median(w):.3g} [{w.min():.3g}, {w.max():.3g}]", f"{np.median(sz) / 1024:.0f}"])
-    # log-spaced snapshots (record.snapshots_per_decade, the movie's frames), at per_decade = 100
+    t = table(["per_decade", "snapshots", "runs", "samples", "wall/run [s] med [min, max]", "file [KiB]"], rows)
+    print(t)
+    # log-spaced snapshots (record.snapshots_per_decade, the movie's frames), at per_decade = 100,
+    # against the (100, none) row of the sweep above as the baseline
+    rows = [r for r in rows if r[0] == 100 and r[1] == "none"]
     logs = ctx.sweep("record-log", "configs/fig1.toml", n, [NOSNAP],
                      vary=["record.snapshots_per_decade=10,100", "record.snapshot_velocities=false,true"])
     for spd in (10, 100):
@@ -345,9 +349,9 @@ def recording(ctx, quick):
             rows.append([100, f"{spd}/decade: {frames} frames" + (" + velocities" if vel else ""), len(rs),
                          rs[0]["data"].n_samples, f"{np.median(w):.3g} [{w.min():.3g}, {w.max():.3g}]",
                          f"{np.median(sz) / 1024:.0f}"])
-    t = table(["per_decade", "snapshots", "runs", "samples", "wall/run [s] med [min, max]", "file [KiB]"], rows)
-    print(t)
-    return dict(table=t, res=res)
+    t_log = table(["per_decade", "snapshots", "runs", "samples", "wall/run [s] med [min, max]", "file [KiB]"], rows)
+    print(t_log)
+    return dict(table=t, table_log=t_log, res=res)
 
 
 # ------------------------------------------------------------------------------------ output
@@ -494,10 +498,15 @@ def write_doc(path, scenes, f4, tc, rec, meta):
     a("## Cost of recording\n")
     a("The fig. 1 scene (alpha = 0.99, to t = 1e7), the same seeds for every setting. `per_decade` is the "
       "number of log-spaced samples of every observable per decade of time; snapshots write all disk "
-      "positions (`N/decade`: `record.snapshots_per_decade`, the frames of `granpiston movie`, with "
-      "t = 0 and t_end).\n")
+      "positions.\n")
     a("```")
     a(rec["table"])
+    a("```\n")
+    a("Log-spaced snapshots (`record.snapshots_per_decade`: the frames of `granpiston movie`, with t = 0 "
+      "and t_end), at per_decade = 100, with the table's `100 / none` setting of the same call as the "
+      "baseline:\n")
+    a("```")
+    a(rec["table_log"])
     a("```\n")
     a("## Guide\n")
     a(meta["guide"])
@@ -614,13 +623,15 @@ def guide(S, f4, tc, rec):
         base = w[(100, False)]
         l10, l100, l100v = w[("log", 10, False)], w[("log", 100, False)], w[("log", 100, True)]
         per_frame = (l100[1] - base[1]) / l100[2]
-        g.append(f"- **Log-spaced snapshots (the movie's frames) cost disk space, not time.** "
+        g.append(f"- **Log-spaced snapshots for a movie: 10 per decade cost disk space only.** "
                  f"`snapshots_per_decade` 10/100 over the seven decades of fig. 1 give {l10[2]}/{l100[2]} frames and "
                  f"{(l10[1] - base[1]) / 1024:.0f}/{(l100[1] - base[1]) / 1024:.0f} KiB more file "
-                 f"({per_frame / 1024:.1f} KiB per frame of 200 disks, 16 bytes per disk and frame: N x 16 B x "
-                 f"frames; velocities double it: {(l100v[1] - base[1]) / 1024:.0f} KiB), for a run of "
-                 f"{l10[0]:.2g}/{l100[0]:.2g} s against {base[0]:.2g} s without. A movie of 10 frames per decade "
-                 "is enough to follow a collapse; 10^6 disks at 10 per decade over 7 decades are 1.1 GB.")
+                 f"({per_frame / 1024:.1f} KiB per frame of 200 disks: 16 bytes per disk and frame, twice that "
+                 f"with velocities: {(l100v[1] - base[1]) / 1024:.0f} KiB), for a run of "
+                 f"{l10[0]:.3g}/{l100[0]:.3g} s against {base[0]:.3g} s without "
+                 f"({1e3 * (l100[0] - base[0]) / l100[2]:.1f} ms per frame: the kernel stops at each frame and "
+                 "the writer appends it). 10 frames per decade follow a collapse; at 10^6 disks they are "
+                 "16 MB per frame.")
     return "\n".join(g)
 
 

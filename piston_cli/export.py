@@ -63,6 +63,13 @@ def check_output(out: Path, overwrite: bool, sources=()) -> None:
         raise OutputError(f"{out}: is a directory")
 
 
+def _default_mode(path: Path) -> None:
+    """The permissions of a file made with open() (libgsd creates its files 0640)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
+
+
 def _with_piston(snaps: Snapshots, fr: Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Positions [N+1][3] (z = 0), type ids [N+1] and velocities [N+1][3] (or None)."""
     n = len(fr.position)
@@ -145,6 +152,7 @@ def export(run_file, out, fmt: str | None = None, overwrite: bool = False, progr
         tmp = partial_path(out)
         try:
             (_write_gsd if fmt == "gsd" else _write_xyz)(snaps, tmp, tick)
+            _default_mode(tmp)
             os.replace(tmp, out)
         except BaseException:
             tmp.unlink(missing_ok=True)

@@ -69,9 +69,13 @@ class _Scene:
         self.snaps, self.color = snaps, color
         run = snaps.run
         w, h = size
-        dpi = 100
+        # the layout is that of a 1120-pixel frame at 100 dpi, scaled: fonts and lines keep their
+        # proportions at every width
+        dpi = 100.0 * w / 1120
         with common.style():
             fig = plt.figure(figsize=(w / dpi, h / dpi), dpi=dpi)
+            if tuple(fig.canvas.get_width_height()) != (w, h):  # w / dpi * dpi rounded down
+                fig.set_size_inches((w + 0.25) / dpi, (h + 0.25) / dpi)
             gs = fig.add_gridspec(2, 2, width_ratios=[1.55, 1.0], left=0.05, right=0.98, bottom=0.12,
                                   top=0.93, wspace=0.22, hspace=0.08)
             self.ax = ax = fig.add_subplot(gs[:, 0])

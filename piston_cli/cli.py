@@ -233,7 +233,7 @@ def movie(run_file, output, color, fps, width, overwrite, quiet):
     bar = _count_bar(quiet, "movie ")
     try:
         out, n, (w, h) = make_movie(run_file, output, color=color, fps=fps, width=width,
-                                    overwrite=overwrite, progress=(lambda k, n: (setattr(bar, "total", n), bar(k))) if bar else None)
+                                    overwrite=overwrite, progress=bar)
     finally:
         if bar is not None:
             bar.close()
@@ -254,7 +254,7 @@ def export(run_file, fmt, output, overwrite, quiet):
     bar = _count_bar(quiet, "export ")
     try:
         out, n, fmt = do_export(run_file, output, fmt, overwrite=overwrite,
-                                progress=(lambda k, n: (setattr(bar, "total", n), bar(k))) if bar else None)
+                                progress=bar)
     finally:
         if bar is not None:
             bar.close()

@@ -86,6 +86,8 @@ class CountBar:
         self._drawn = False
 
     def __call__(self, done: int, total: int | None = None) -> None:
+        if total is not None:
+            self.total = max(int(total), 1)
         now = time.monotonic()
         if now - self._last < self.min_interval and done < self.total:
             return

@@ -303,3 +303,18 @@ def test_resume_with_log_snapshots_bit_for_bit(tmp_path, monkeypatch, stop_after
     assert len(wa.frames) == len(wb.frames) == len(snapshot_times(cfg.record, cfg.t_end))
     for (ta, pa, va), (tb, pb, vb) in zip(wa.frames, wb.frames):
         assert ta == tb and np.array_equal(pa, pb) and np.array_equal(va, vb)
+
+
+def test_count_bar_draws_done_and_total():
+    import io
+
+    from piston_cli.progress import CountBar
+
+    out = io.StringIO()
+    bar = CountBar(1, "movie ", stream=out, min_interval=0.0)
+    for k in range(1, 6):
+        bar(k, 5)
+    bar.close()
+    last = out.getvalue().rstrip("\n").split("\r")[-1]
+    assert "[" + "#" * 24 + "]" in last and "5 / 5 frames" in last and out.getvalue().endswith("\n")
+    assert "2 / 5 frames" in out.getvalue()

@@ -333,7 +333,25 @@ def recording(ctx, quick):
                          f"{np.median(w):.3g} [{w.min():.3g}, {w.max():.3g}]", f"{np.median(sz) / 1024:.0f}"])
     t = table(["per_decade", "snapshots", "runs", "samples", "wall/run [s] med [min, max]", "file [KiB]"], rows)
     print(t)
-    return dict(table=t, res=res)
+    # log-spaced snapshots (record.snapshots_per_decade, the movie's frames), at per_decade = 100,
+    # against the (100, none) row of the sweep above as the baseline
+    rows = [r for r in rows if r[0] == 100 and r[1] == "none"]
+    logs = ctx.sweep("record-log", "configs/fig1.toml", n, [NOSNAP],
+                     vary=["record.snapshots_per_decade=10,100", "record.snapshot_velocities=false,true"])
+    for spd in (10, 100):
+        for vel in (False, True):
+            rs = [r for r in logs if r["index"]["params"]["record.snapshots_per_decade"] == spd
+                  and r["index"]["params"]["record.snapshot_velocities"] == vel]
+            w = np.array([r["index"]["wall_seconds"] for r in rs])
+            sz = np.array([r["size"] for r in rs], float)
+            frames = len(rs[0]["data"].snapshot_time)
+            res[("log", spd, vel)] = (float(np.median(w)), float(np.median(sz)), frames)
+            rows.append([100, f"{spd}/decade: {frames} frames" + (" + velocities" if vel else ""), len(rs),
+                         rs[0]["data"].n_samples, f"{np.median(w):.3g} [{w.min():.3g}, {w.max():.3g}]",
+                         f"{np.median(sz) / 1024:.0f}"])
+    t_log = table(["per_decade", "snapshots", "runs", "samples", "wall/run [s] med [min, max]", "file [KiB]"], rows)
+    print(t_log)
+    return dict(table=t, table_log=t_log, res=res)
 
 
 # ------------------------------------------------------------------------------------ output
@@ -484,6 +502,12 @@ def write_doc(path, scenes, f4, tc, rec, meta):
     a("```")
     a(rec["table"])
     a("```\n")
+    a("Log-spaced snapshots (`record.snapshots_per_decade`: the frames of `granpiston movie`, with t = 0 "
+      "and t_end), at per_decade = 100, with the table's `100 / none` setting of the same call as the "
+      "baseline:\n")
+    a("```")
+    a(rec["table_log"])
+    a("```\n")
     a("## Guide\n")
     a(meta["guide"])
     a("")
@@ -586,7 +610,7 @@ def guide(S, f4, tc, rec):
                     "against inelastic collapse in longer dense runs."))
     if rec:
         w = rec["res"]
-        ws = [v[0] for v in w.values()]
+        ws = [w[(pd, snap)][0] for pd in (10, 100, 1000) for snap in (False, True)]
         g.append(f"- **Recording costs nothing measurable at these sizes.** per_decade 10/100/1000 (72/702/7002 "
                  f"samples) cost {w[(10, False)][0]:.2g}/{w[(100, False)][0]:.2g}/{w[(1000, False)][0]:.2g} s per "
                  f"fig. 1 run (all six settings within {100 * (max(ws) / min(ws) - 1):.0f} % of each other, less "
@@ -596,6 +620,18 @@ def guide(S, f4, tc, rec):
                  f"samples); three snapshots of 200 disks add {(w[(100, True)][1] - w[(100, False)][1]) / 1024:.0f} "
                  "KiB. Record 100 per decade (the default of the configs); snapshots only matter for disk space "
                  "in large sweeps.")
+        base = w[(100, False)]
+        l10, l100, l100v = w[("log", 10, False)], w[("log", 100, False)], w[("log", 100, True)]
+        per_frame = (l100[1] - base[1]) / l100[2]
+        g.append(f"- **Log-spaced snapshots for a movie: 10 per decade cost disk space only.** "
+                 f"`snapshots_per_decade` 10/100 over the seven decades of fig. 1 give {l10[2]}/{l100[2]} frames and "
+                 f"{(l10[1] - base[1]) / 1024:.0f}/{(l100[1] - base[1]) / 1024:.0f} KiB more file "
+                 f"({per_frame / 1024:.1f} KiB per frame of 200 disks: 16 bytes per disk and frame, twice that "
+                 f"with velocities: {(l100v[1] - base[1]) / 1024:.0f} KiB), for a run of "
+                 f"{l10[0]:.3g}/{l100[0]:.3g} s against {base[0]:.3g} s without "
+                 f"({1e3 * (l100[0] - base[0]) / l100[2]:.1f} ms per frame: the kernel stops at each frame and "
+                 "the writer appends it). 10 frames per decade follow a collapse; at 10^6 disks they are "
+                 "16 MB per frame.")
     return "\n".join(g)
 
 

@@ -51,6 +51,7 @@ from piston_cli.md import queue as event_queue
 from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint
 from piston_cli.md.state import MdState, initial_state, species  # noqa: F401 (re-exported)
 from piston_cli.result import RunResult
+from piston_cli.sampling import snapshot_times
 
 MD_OBSERVABLES = observables.MD
 _FLOAT_COLS = {
@@ -476,7 +477,8 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
     wall0 = time.monotonic()
     checkpoint_path = Path(checkpoint_path)
     times = np.ascontiguousarray(np.asarray(times, dtype=np.float64))
-    snaps = np.ascontiguousarray(np.asarray(cfg.record.snapshots, dtype=np.float64))
+    # record.snapshots, plus the log grid of record.snapshots_per_decade (off by default)
+    snaps = np.ascontiguousarray(snapshot_times(cfg.record, cfg.t_end))
     eng = Engine(cfg)
     if resume:
         arrays, header = read_checkpoint(checkpoint_path)
@@ -508,6 +510,7 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
     coll_per_s = 0.0
 
     def interrupted() -> MdResult:
+        eng.drain(writer)
         writer.flush()
         write_checkpoint(checkpoint_path, last_sync, _header(cfg, False))
         _attrs(eng, writer, "interrupted")
@@ -524,7 +527,11 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
         dt = time.monotonic() - c0
         if status == K.ST_BUDGET:
             budget = int(min(max(budget * BLOCK_SECONDS / max(dt, 1e-4), 1000), 50_000_000))
-        eng.drain(writer)
+        # a snapshot stop leaves the samples in the kernel's buffer (drained when it is full, at
+        # sync points before a checkpoint, at budget stops and at the end): a drain per frame cost
+        # ~15 ms of h5py calls, 10x the frame itself, at 100 frames per decade
+        if status != K.ST_SNAPSHOT:
+            eng.drain(writer)
         if status == K.ST_SNAPSHOT:
             k = int(eng.I[K.I_ISNAP])
             pos, vel = eng.positions(float(snaps[k]))

@@ -1,4 +1,4 @@
-"""Statistics of a sweep directory, per parameter point (see piston_cli/sweep.py for the layout).
+"""Statistics of a sweep directory, per parameter point (see piston_cli/sweep/ for the layout).
 
 Per point: the number of completed runs; the fraction of runs that collapsed (any side) and the
 fraction of the collapsed runs that collapsed on the left, each with its 95% Wilson score

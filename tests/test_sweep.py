@@ -1,4 +1,4 @@
-"""Ensembles: `granpiston sweep` / `granpiston stats` (piston_cli/sweep.py, stats.py, cli_ensembles.py).
+"""Ensembles: `granpiston sweep` / `granpiston stats` (piston_cli/sweep/, stats.py, cli_ensembles.py).
 
 Small scenes only (ODE, and MD with N1 = N2 = 10): the whole file runs in well under a minute on
 two cores. The local pool and the dask LocalCluster use 2 workers at most.
@@ -239,7 +239,7 @@ def test_runtime_failure_is_recorded_and_the_others_complete(tmp_path, monkeypat
     assert ex2.submitted == 1 and res2.counts["completed"] == 4
     # the CLI exits non-zero when runs failed, after running the rest
     monkeypatch.setattr(runner, "run", flaky)
-    monkeypatch.setattr(sw, "local_executor", lambda n=None: ThreadPoolExecutor(2))
+    monkeypatch.setattr(sw.execute, "local_executor", lambda n=None: ThreadPoolExecutor(2))
     (out / plan.runs[2].file).unlink()
     r = CliRunner().invoke(cli, ["sweep", str(cfgp), "--vary", "M=100,1000", "--seeds", "2", "-o", str(out)])
     assert r.exit_code == 1 and "1 of 4 runs failed" in r.output

@@ -1,0 +1,183 @@
+"""The sweep directory's bookkeeping: its file names, the locks (of the directory and of each run
+file) and ``index.json``, the plan and the state of every run, rewritten atomically."""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from piston_cli.config import parse_override
+from piston_cli.errors import OutputError
+from piston_cli.sweep.plan import SweepPlan, rerun_command
+
+INDEX_NAME = "index.json"
+INDEX_VERSION = 1
+STATUSES = ("pending", "running", "completed", "interrupted", "failed")
+SWEEP_LOCK = ".sweep.lock"
+STOP_NAME = ".sweep.stop"
+
+def _try_lock(path: Path):
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError:
+        return -1  # cannot create a lock file (read-only dir?): run unlocked, the runner reports
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    try:  # the holder before us may have unlinked the file after we opened it: lock the live one
+        same = os.stat(path).st_ino == os.fstat(fd).st_ino
+    except OSError:
+        same = False
+    if not same:
+        os.close(fd)
+        return _try_lock(path)
+    return (fd, path)
+
+
+def _unlock(lock) -> None:
+    if lock == -1 or lock is None:
+        return
+    fd, path = lock
+    try:
+        path.unlink()
+    except OSError:
+        pass
+    fcntl.flock(fd, fcntl.LOCK_UN)
+    os.close(fd)
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(obj, f, indent=1, allow_nan=False, default=_json_default)
+            f.write("\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    try:  # the rename itself is durable once the directory is synced
+        dfd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    except OSError:
+        pass
+
+
+def _json_default(v):
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.floating,)):
+        return float(v)
+    if isinstance(v, float) and math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    raise TypeError(type(v))
+
+
+def _jsonable(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return "inf" if v > 0 else ("-inf" if v < 0 else None)
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    return v
+
+
+def read_index(out_dir: Path) -> dict:
+    p = Path(out_dir) / INDEX_NAME
+    try:
+        return json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise OutputError(f"{out_dir}: no {INDEX_NAME}; not a sweep directory (run granpiston sweep first)") from None
+    except (OSError, ValueError) as exc:
+        raise OutputError(f"{p}: unreadable sweep index ({exc})") from None
+
+
+_WORKER_KEYS = ("host", "pid", "ran", "task_seconds", "warm_seconds", "numba_new", "numba_compiled")
+_RESULT_KEYS = ("collapse_side", "collapse_time", "onset_time", "X_final", "t_final", "wall_seconds", "stop_reason")
+
+
+class _Index:
+    def __init__(self, out_dir: Path, plan: SweepPlan):
+        self.path = out_dir / INDEX_NAME
+        self.out_dir = out_dir
+        self.plan = plan
+        self.entries: dict[str, dict] = {}
+        self.started = time.time()
+        old = {}
+        if self.path.exists():
+            try:
+                old = {e["hash"]: e for e in json.loads(self.path.read_text()).get("runs", [])}
+            except (OSError, ValueError, KeyError, TypeError):
+                old = {}
+        self.old = old
+        for spec in plan.runs:
+            e = dict(
+                hash=spec.hash, file=spec.file, params=_jsonable(spec.point), realization=spec.realization,
+                seed=spec.seed, model=spec.model, status="pending", error=None,
+                **{k: None for k in _RESULT_KEYS}, worker=None,
+                command=rerun_command(plan, spec, out_dir),
+            )
+            self.entries[spec.hash] = e
+        self._last = 0.0
+        self.dirty = True
+
+    def update(self, h: str, rec: Mapping[str, Any]) -> None:
+        e = self.entries[h]
+        for k in ("status", "error", *_RESULT_KEYS):
+            if k in rec:
+                e[k] = _jsonable(rec[k])
+        w = {k: rec[k] for k in _WORKER_KEYS if k in rec}
+        if w:
+            e["worker"] = _jsonable(w)
+        if e["status"] == "completed":
+            e["error"] = None
+        self.dirty = True
+
+    def counts(self) -> dict[str, int]:
+        c = {s: 0 for s in STATUSES}
+        for e in self.entries.values():
+            c[e["status"]] = c.get(e["status"], 0) + 1
+        return c
+
+    def write(self, force: bool = True) -> None:
+        now = time.monotonic()
+        if not force and (not self.dirty or now - self._last < 1.0):
+            return
+        self._last = now
+        self.dirty = False
+        p = self.plan
+        doc = dict(
+            version=INDEX_VERSION,
+            config=p.config_path,
+            overrides=list(p.overrides),
+            vary={k: [_jsonable(parse_override(f"{k}={v}")[1]) for v in vs] for k, vs in p.vary.items()},
+            vary_literals=p.vary,
+            seeds=p.seeds,
+            base_seed=p.base_seed,
+            updated=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            counts=self.counts(),
+            runs=list(self.entries.values()),
+        )
+        write_json_atomic(self.path, doc)

@@ -1,0 +1,184 @@
+"""The worker side of a sweep: the task run for each run (run, resume, or only analyse its file)
+and the once-per-process numba warm-up. Executed in local pool processes or on dask workers."""
+
+from __future__ import annotations
+
+import os
+import signal
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from piston_cli.config import from_dict
+from piston_cli.errors import GranpistonError, OutputError
+from piston_cli.sweep.index import STOP_NAME, _try_lock, _unlock
+
+_WARM: dict[str, Any] = {}
+
+
+def _dispatchers():
+    from numba.core.registry import CPUDispatcher
+
+    import piston_cli.md.engine as engine
+    import piston_cli.md.invariants as invariants
+    import piston_cli.md.kernel as kernel
+
+    return [getattr(m, n) for m in (kernel, invariants, engine) for n in dir(m)
+            if isinstance(getattr(m, n), CPUDispatcher)]
+
+
+def _numba_state() -> tuple[int, int]:
+    """(specialisations loaded or compiled, cache misses = real compilations) in this process."""
+    ds = _WARM.get("dispatchers")
+    if ds is None:
+        return 0, 0
+    return (sum(len(d.overloads) for d in ds),
+            sum(sum(d.stats.cache_misses.values()) for d in ds))
+
+
+def warm_worker() -> dict:
+    """Import the MD engine and run a tiny MD scene once per process, so that the numba kernels
+    are loaded from the on-disk cache (or compiled into it) before the first real run. Idempotent."""
+    if "seconds" in _WARM:
+        return dict(_WARM["info"])
+    # pool workers usually fill the cores already: no second process to compile the event loop
+    # (md/precompile.py) beside each of them
+    os.environ.setdefault("GRANPISTON_PRECOMPILE", "0")
+    t0 = time.monotonic()
+    from piston_cli import runner
+
+    cfg = from_dict(dict(model="md", N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0, T2=1.0,
+                         t_end=5.0, seed=1, record={"per_decade": 2}))
+    _WARM["dispatchers"] = _dispatchers()
+    from piston_cli.md.precompile import gc_paused
+
+    # on a cold cache this compiles every kernel here: with the cyclic garbage collector paused,
+    # as a run's own compiles are (numba's front end ~25 % faster)
+    with gc_paused(), tempfile.TemporaryDirectory(prefix="granpiston-warm-") as tmp:
+        runner.run(cfg, Path(tmp) / "warm.h5", quiet=True, checkpoint_every=1e9, flush_seconds=1e9)
+    loaded, misses = _numba_state()
+    _WARM["seconds"] = time.monotonic() - t0
+    _WARM["info"] = dict(pid=os.getpid(), warm_seconds=_WARM["seconds"], numba_loaded=loaded, numba_compiled=misses)
+    return dict(_WARM["info"])
+
+
+def _pool_initializer() -> None:
+    """Local pool workers: own process group (a terminal Ctrl-C reaches only the parent, which
+    forwards exactly one SIGINT to each worker), SIGINT ignored while idle (the runner installs
+    its own handler for the duration of a run), then the numba warm-up."""
+    try:
+        os.setpgrp()
+    except OSError:
+        pass
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        warm_worker()
+    except Exception:  # a failed warm-up shows again, with its message, in the first run
+        pass
+
+
+def file_status(path: Path) -> tuple[str, str]:
+    """(status, stored config TOML) of a run file; ("", "") if missing or unreadable."""
+    if not path.exists():
+        return "", ""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            p = f["parameters"].attrs
+            dec = lambda v: v.decode() if isinstance(v, bytes) else ("" if v is None else str(v))
+            return dec(p.get("status", "")), dec(p.get("config", ""))
+    except Exception:
+        return "damaged", ""
+
+
+def analyse_file(path: Path, *, eta_collapse: float = 0.5, wall_distance: float | None = None,
+                 onset_fraction: float = 0.2) -> dict:
+    """Collapse side and time, onset time, final X, wall time, stop reason of one run file."""
+    from piston_cli.analysis.collapse import first_collapse, onset_time
+    from piston_cli.io.h5md import read_run
+
+    d = read_run(path)
+    try:
+        cfg = from_dict(tomllib.loads(d.config_toml))
+        x = d.obs["piston/position"]
+    except (tomllib.TOMLDecodeError, KeyError, GranpistonError) as exc:
+        raise OutputError(f"{path}: cannot analyse the run ({type(exc).__name__}: {exc})") from None
+    c = first_collapse(d.time, x, cfg.Lx, cfg.N1, cfg.N2, cfg.Ly, cfg.sigma,
+                       eta_collapse=eta_collapse, wall_distance=wall_distance)
+    wall = d.attrs.get("wall_seconds")
+    return dict(
+        collapse_side=c.side,
+        collapse_time=c.time,
+        onset_time=onset_time(d.time, x, cfg.Lx, onset_fraction),
+        X_final=float(x[-1]) if len(x) else None,
+        t_final=float(d.time[-1]) if len(d.time) else None,
+        wall_seconds=float(wall) if wall is not None else None,
+        stop_reason=d.attrs.get("stop_reason"),
+    )
+
+
+def run_one(config_toml: str, out: str, checkpoint_every: float = 60.0, flush_seconds: float = 30.0) -> dict:
+    """Run (or resume, or just analyse) one run of a sweep. Executed in a worker; never raises
+    for a run's own failure: the record says ``failed`` with the error message."""
+    t0 = time.monotonic()
+    out_p = Path(out)
+    rec: dict[str, Any] = dict(file=out_p.name, pid=os.getpid(), host=_hostname())
+    try:
+        warm = warm_worker()
+        rec["warm_seconds"] = warm["warm_seconds"]
+    except Exception as exc:  # pragma: no cover - the real run below reports the cause
+        rec["warm_error"] = f"{type(exc).__name__}: {exc}"
+    if (out_p.parent / STOP_NAME).exists():  # the sweep was interrupted before this run started
+        rec.update(status="interrupted" if out_p.exists() else "pending", error=None)
+        return rec
+    lock = _try_lock(out_p.with_name(out_p.name + ".lock"))
+    if lock is None:
+        rec.update(status="running", error="another process is running this file")
+        return rec
+    try:
+        return _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0)
+    finally:
+        _unlock(lock)
+
+
+def _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0) -> dict:
+    from piston_cli import runner
+    from piston_cli.errors import RunInterrupted
+
+    try:
+        cfg = from_dict(tomllib.loads(config_toml))
+        status, stored = file_status(out_p)
+        ckpt = runner.checkpoint_path(out_p)
+        if status == "completed" and stored == config_toml:
+            rec["ran"] = "no"
+        else:
+            resume = (status in ("running", "interrupted") and stored == config_toml
+                      and cfg.model == "md" and ckpt.exists())
+            rec["ran"] = "resumed" if resume else "started"
+            n0 = _numba_state()
+            try:
+                runner.run(cfg, out_p, overwrite=not resume, resume=resume, quiet=True,
+                           checkpoint_every=checkpoint_every, flush_seconds=flush_seconds)
+            except RunInterrupted as exc:
+                rec.update(status="interrupted", error=str(exc))
+                return rec
+            n1 = _numba_state()
+            rec["numba_new"] = n1[0] - n0[0]  # specialisations loaded/compiled during this run
+            rec["numba_compiled"] = n1[1] - n0[1]
+        rec.update(analyse_file(out_p))
+        rec["status"] = "completed"
+    except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on
+        msg = str(exc) if isinstance(exc, GranpistonError) else f"{type(exc).__name__}: {exc}"
+        rec.update(status="failed", error=msg)
+    rec["task_seconds"] = time.monotonic() - t0
+    return rec
+
+
+def _hostname() -> str:
+    try:
+        return os.uname().nodename
+    except AttributeError:  # pragma: no cover
+        return ""

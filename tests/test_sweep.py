@@ -338,6 +338,103 @@ def test_ctrl_c_stops_the_sweep_cleanly_and_a_rerun_completes_it(tmp_path):
     _same_obs(out / f, tmp_path / "ref.h5")
 
 
+# ------------------------------------------------------------------------- crashed workers
+def _crash_sweep(tmp_path, monkeypatch, mode):
+    """A 4-run MD sweep on a local pool of 2 whose worker SIGKILLs itself on run 1 (once, or on
+    every attempt): the test hook of piston_cli/sweep/worker.py, inherited by the spawned workers."""
+    cfgp = _write(tmp_path, MD)
+    out = tmp_path / "sw"
+    plan = sw.plan_sweep(cfgp, ["M=20,50"], 2)
+    target = plan.runs[1]
+    monkeypatch.setenv(sw.worker.TEST_KILL_ENV, target.file + mode)
+    ex = sw.local_executor(2)
+    try:
+        res = sw.run_sweep(plan, out, ex, progress_stream=open(os.devnull, "w"))
+    finally:
+        ex.shutdown(wait=True)
+    assert (out / (target.file + ".killed")).exists()  # the hook did kill a worker
+    doc = json.loads((out / "index.json").read_text())
+    return plan, target, out, res, {e["hash"]: e for e in doc["runs"]}
+
+
+def _assert_like_a_lone_run(tmp_path, out, spec):
+    from piston_cli import runner
+
+    cfg = from_dict(__import__("tomllib").loads(spec.config_toml))
+    runner.run(cfg, tmp_path / f"ref-{spec.hash}.h5", quiet=True)
+    _same_obs(out / spec.file, tmp_path / f"ref-{spec.hash}.h5")
+
+
+@pytest.mark.timeout(900)
+def test_local_worker_killed_once_is_rerun_in_a_fresh_pool(tmp_path, monkeypatch):
+    """kill -9 of the worker running one run breaks the process pool; the sweep starts a fresh
+    pool, runs that run once more and every other run too (none counted as failed)."""
+    plan, target, out, res, runs = _crash_sweep(tmp_path, monkeypatch, "")
+    assert res.counts == {"pending": 0, "running": 0, "completed": 4, "interrupted": 0, "failed": 0}
+    assert all(e["status"] == "completed" and e["error"] is None for e in runs.values())
+    for spec in plan.runs:
+        assert sw.file_status(out / spec.file) == ("completed", spec.config_toml)
+    assert not list(out.glob("*.lock")) and not list(out.glob("*.ckpt"))
+    # the rerun of the killed run and the resubmitted victims give the same data as lone runs
+    for spec in plan.runs:
+        _assert_like_a_lone_run(tmp_path, out, spec)
+
+
+@pytest.mark.timeout(900)
+def test_local_worker_killed_every_time_fails_that_run_only(tmp_path, monkeypatch):
+    plan, target, out, res, runs = _crash_sweep(tmp_path, monkeypatch, ":always")
+    assert res.counts == {"pending": 0, "running": 0, "completed": 3, "interrupted": 0, "failed": 1}
+    bad = runs[target.hash]
+    assert bad["status"] == "failed"
+    assert bad["error"] == ("its worker process was killed by SIGKILL while running it, "
+                            "on the first attempt and on the retry")
+    for spec in plan.runs:
+        if spec is not target:
+            assert runs[spec.hash]["status"] == "completed" and runs[spec.hash]["error"] is None
+            assert sw.file_status(out / spec.file)[0] == "completed"
+            _assert_like_a_lone_run(tmp_path, out, spec)
+
+
+def _dask_crash_sweep(tmp_path, monkeypatch, mode):
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    cfgp = _write(tmp_path, MD)
+    out = tmp_path / "sw"
+    plan = sw.plan_sweep(cfgp, ["M=20,50"], 2)
+    target = plan.runs[1]
+    monkeypatch.setenv(sw.worker.TEST_KILL_ENV, target.file + mode)  # inherited by the nannies' workers
+    # one task at a time per worker: a dying worker takes no innocent queued task with it; the
+    # scheduler gives a task up after its second dead worker (KilledWorker)
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0,
+                          "distributed.scheduler.allowed-failures": 1}):
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                      dashboard_address=None) as cluster:
+            with sw.open_executor(scheduler=cluster.scheduler_address) as (ex, slots):
+                res = sw.run_sweep(plan, out, ex, slots=slots, progress_stream=open(os.devnull, "w"))
+    assert (out / (target.file + ".killed")).exists()
+    doc = json.loads((out / "index.json").read_text())
+    return plan, target, out, res, {e["hash"]: e for e in doc["runs"]}
+
+
+@pytest.mark.timeout(900)
+def test_dask_worker_killed_once_the_task_is_retried_and_the_index_is_right(tmp_path, monkeypatch):
+    plan, target, out, res, runs = _dask_crash_sweep(tmp_path, monkeypatch, "")
+    assert res.counts["completed"] == 4 and res.counts["failed"] == 0
+    assert all(e["status"] == "completed" and e["error"] is None for e in runs.values())
+    assert runs[target.hash]["worker"]["ran"] in ("started", "resumed")
+    _assert_like_a_lone_run(tmp_path, out, target)
+
+
+@pytest.mark.timeout(900)
+def test_dask_worker_killed_every_time_fails_that_run_only(tmp_path, monkeypatch):
+    plan, target, out, res, runs = _dask_crash_sweep(tmp_path, monkeypatch, ":always")
+    assert res.counts["completed"] == 3 and res.counts["failed"] == 1
+    bad = runs[target.hash]
+    assert bad["status"] == "failed" and bad["error"].startswith("KilledWorker")
+    assert all(runs[s.hash]["status"] == "completed" for s in plan.runs if s is not target)
+
+
 def test_second_sweep_in_the_same_directory_is_refused(tmp_path):
     cfgp = _write(tmp_path, ODE)
     out = tmp_path / "sw"

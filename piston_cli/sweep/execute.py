@@ -8,13 +8,23 @@ import signal
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping
 
 from piston_cli.errors import GranpistonError, OutputError
-from piston_cli.sweep.index import INDEX_NAME, STOP_NAME, SWEEP_LOCK, _RESULT_KEYS, _Index, _try_lock, _unlock
+from piston_cli.sweep.index import (
+    INDEX_NAME,
+    STOP_NAME,
+    SWEEP_LOCK,
+    _RESULT_KEYS,
+    _Index,
+    _try_lock,
+    _unlock,
+    lock_pid,
+)
 from piston_cli.sweep.plan import RunSpec, SweepPlan, plan_sweep
 from piston_cli.sweep.worker import _pool_initializer, analyse_file, file_status, run_one
 
@@ -190,25 +200,44 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
         old_term = signal.signal(signal.SIGTERM, on_term)
     except ValueError:  # not the main thread
         old_term = None
+    pool = _Pool(executor)
+    crashes: dict[str, int] = {}  # run hash -> times the worker running it died
+
+    def submit(spec: RunSpec) -> Future:
+        fut = pool.submit(task, spec.config_toml, str(out_dir / spec.file), checkpoint_every, flush_seconds)
+        futures[fut] = spec
+        return fut
+
     try:
         try:
-            for spec in todo:
-                fut = executor.submit(task, spec.config_toml, str(out_dir / spec.file), checkpoint_every, flush_seconds)
-                futures[fut] = spec
-            pending = set(futures)
+            pending = {submit(spec) for spec in todo}
             while pending:
                 done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    ran += _collect(fut, futures[fut], index, records, prog)
+                if any(_broken(f) for f in done):
+                    # a broken local pool fails all its futures at once, the innocent ones too
+                    wait(pending)
+                    done, pending = done | pending, set()
+                    codes = pool.replace()
+                    victims = [futures[f] for f in done if _broken(f)]
+                    for fut in done:
+                        if not _broken(fut):
+                            ran += _collect(fut, futures[fut], index, records, prog)
+                    again = _after_crash(victims, codes, crashes, out_dir, index, records, prog, stream)
+                    pending = {submit(spec) for spec in again}
+                else:
+                    for fut in done:
+                        ran += _collect(fut, futures[fut], index, records, prog)
+                pool.note_processes()
                 n_running = _mark_running(pending, futures, index, slots)
                 index.write(force=False)
                 prog.show(index.counts(), n_running)
         except KeyboardInterrupt:
             interrupted = "SIGTERM" if terminated else "SIGINT"
-            _stop(executor, futures, index, records, prog, stop_file)
+            _stop(pool.current, futures, index, records, prog, stop_file)
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
+        pool.close()
         prog.show(index.counts(), 0, force=True)
         prog.close()
         local_pool = isinstance(executor, ProcessPoolExecutor)  # its runs are stopped and collected
@@ -230,6 +259,114 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
         exc.exit_code = 143 if interrupted == "SIGTERM" else 130
         raise exc
     return result
+
+
+# ------------------------------------------------------------------- a local worker that dies
+class _Pool:
+    """The executor runs are submitted to. A local process pool broken by a dying worker (OOM
+    kill, segfault) is replaced by a fresh one of the same make; the replacements are ours to
+    shut down. ``procs`` keeps the current pool's processes, whose exit codes name the cause."""
+
+    def __init__(self, executor: Executor):
+        self.current = executor
+        self.ours: list[Executor] = []
+        self.procs: dict = {}
+
+    def note_processes(self) -> None:
+        self.procs.update(getattr(self.current, "_processes", None) or {})
+
+    def submit(self, *args) -> Future:
+        try:
+            fut = self.current.submit(*args)
+        except BrokenProcessPool as exc:  # broke since the last wait: this run joins its victims
+            fut = Future()
+            fut.set_exception(exc)
+        self.note_processes()
+        return fut
+
+    def replace(self) -> dict[int, int | None]:
+        """Wait until the broken pool's workers have exited (a run in progress in a surviving
+        worker writes its checkpoint on the pool's SIGTERM and frees its file), start a fresh pool,
+        and return the old workers' exit codes by pid."""
+        old = self.current
+        old.shutdown(wait=True)
+        codes = {pid: p.exitcode for pid, p in self.procs.items()}
+        self.current = ProcessPoolExecutor(max_workers=old._max_workers, mp_context=old._mp_context,
+                                           initializer=old._initializer, initargs=old._initargs)
+        self.ours.append(self.current)
+        self.procs = {}
+        return codes
+
+    def close(self) -> None:
+        for ex in self.ours:
+            ex.shutdown(wait=True, cancel_futures=True)
+
+
+def _broken(fut: Future) -> bool:
+    return not fut.cancelled() and isinstance(fut.exception(), BrokenProcessPool)
+
+
+def _exit_cause(code: int | None) -> str:
+    if code is None:
+        return "its worker process was lost"
+    if code < 0:
+        try:
+            return f"its worker process was killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"its worker process was killed by signal {-code}"
+    return f"its worker process exited with code {code}"
+
+
+def _after_crash(victims: list[RunSpec], codes: dict[int, int | None], crashes: dict[str, int],
+                 out_dir: Path, index: _Index, records: list, prog: "_Progress", stream) -> list[RunSpec]:
+    """The runs a broken pool failed: the ones to submit again to the fresh pool.
+
+    A run was in flight if its lock file names a worker of the broken pool (the lock file stays
+    when its holder dies; a run that ends, or stops on the pool's SIGTERM, removes it). The dead
+    worker is the one whose exit was neither clean nor that SIGTERM; if none is, every run in
+    flight counts. Such a run is run once more and failed with the cause if its worker dies again;
+    the other victims are resubmitted without counting."""
+    causes = {}  # run hash -> the exit of the worker that held its lock
+    for spec in victims:
+        pid = lock_pid(out_dir / (spec.file + ".lock"))
+        if pid in codes:
+            causes[spec.hash] = codes[pid]
+    dead = {h for h, c in causes.items() if c not in (0, -signal.SIGTERM)} or set(causes)
+    causes = {h: _exit_cause(c) for h, c in causes.items()}
+    if not causes:  # a worker died outside any run (in its warm-up, say): count the break itself
+        crashes[""] = crashes.get("", 0) + 1
+        if crashes[""] >= 3:  # no run can start: fail them all rather than loop
+            cause = next((_exit_cause(c) for c in codes.values() if c not in (0, -signal.SIGTERM)),
+                         "its worker process died before running it")
+            dead = {spec.hash for spec in victims}
+            causes = {h: cause for h in dead}
+            crashes.update({h: 1 for h in dead})
+    again = []
+    for spec in victims:
+        if spec.hash not in dead:
+            again.append(spec)
+            continue
+        cause = causes[spec.hash]
+        crashes[spec.hash] = crashes.get(spec.hash, 0) + 1
+        if crashes[spec.hash] < 2:
+            _note(stream, prog, f"sweep: {spec.file}: {cause}; running it once more in a fresh pool")
+            again.append(spec)
+            continue
+        rec = dict(file=spec.file, hash=spec.hash, status="failed",
+                   error=f"{cause} while running it, on the first attempt and on the retry")
+        records.append(rec)
+        index.update(spec.hash, rec)
+        prog.done_here += 1
+        _note(stream, prog, f"sweep: {spec.file}: {cause} again; recorded as failed")
+    return again
+
+
+def _note(stream, prog: "_Progress", msg: str) -> None:
+    try:
+        stream.write(("\n" if prog.enabled and prog._shown else "") + msg + "\n")
+        stream.flush()
+    except (OSError, ValueError):
+        pass
 
 
 def _refresh_unfinished(index: _Index, out_dir: Path, still_running_elsewhere: bool) -> None:

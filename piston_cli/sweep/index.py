@@ -24,7 +24,11 @@ STATUSES = ("pending", "running", "completed", "interrupted", "failed")
 SWEEP_LOCK = ".sweep.lock"
 STOP_NAME = ".sweep.stop"
 
+
 def _try_lock(path: Path):
+    """Hold an exclusive flock on ``path`` (created), with this process's pid written in it; None
+    if another process holds it, -1 if it cannot be created. A holder that dies releases the lock
+    but leaves the file and its pid: the sweep reads it to tell which run a crashed worker ran."""
     try:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError:
@@ -41,7 +45,20 @@ def _try_lock(path: Path):
     if not same:
         os.close(fd)
         return _try_lock(path)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, b"%d\n" % os.getpid())
+    except OSError:
+        pass
     return (fd, path)
+
+
+def lock_pid(path: Path) -> int | None:
+    """The pid written in a lock file by its last holder, None if absent, empty or unreadable."""
+    try:
+        return int(Path(path).read_text().strip())
+    except (OSError, ValueError):
+        return None
 
 
 def _unlock(lock) -> None:
@@ -54,6 +71,7 @@ def _unlock(lock) -> None:
         pass
     fcntl.flock(fd, fcntl.LOCK_UN)
     os.close(fd)
+
 
 def write_json_atomic(path: Path, obj: Any) -> None:
     path = Path(path)

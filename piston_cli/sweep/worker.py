@@ -139,6 +139,7 @@ def run_one(config_toml: str, out: str, checkpoint_every: float = 60.0, flush_se
         rec.update(status="running", error="another process is running this file")
         return rec
     try:
+        _test_kill_hook(out_p)
         return _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0)
     finally:
         _unlock(lock)
@@ -175,6 +176,24 @@ def _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0) ->
         rec.update(status="failed", error=msg)
     rec["task_seconds"] = time.monotonic() - t0
     return rec
+
+
+TEST_KILL_ENV = "GRANPISTON_TEST_KILL_RUN"
+
+
+def _test_kill_hook(out_p: Path) -> None:
+    """Tests only: ``GRANPISTON_TEST_KILL_RUN=<run file name>[:always]`` makes the worker that
+    runs that file SIGKILL itself once its lock is held: the first time only (a ``<file>.killed``
+    marker remembers it), or on every attempt with ``:always``."""
+    spec = os.environ.get(TEST_KILL_ENV)
+    if not spec:
+        return
+    name, _, mode = spec.partition(":")
+    marker = out_p.with_name(out_p.name + ".killed")
+    if out_p.name != name or (mode != "always" and marker.exists()):
+        return
+    marker.touch()
+    os.kill(os.getpid(), signal.SIGKILL)
 
 
 def _hostname() -> str:

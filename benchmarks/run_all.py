@@ -6,6 +6,6 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 
-for script in ("bench_pipeline.py", "bench_md.py", "bench_kernels.py"):
+for script in ("bench_pipeline.py", "bench_md.py", "bench_kernels.py", "bench_sweep.py"):
     print(f"=== {script}", flush=True)
     subprocess.run([sys.executable, str(HERE / script)], check=True)

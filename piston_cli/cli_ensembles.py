@@ -61,7 +61,7 @@ def sweep(config, vary, seeds, out_dir, workers, scheduler, overrides, checkpoin
 
 
 def _run(sw, plan, out_dir, executor_kw, checkpoint_every):
-    with sw.open_executor(executor_kw.get("workers"), executor_kw.get("scheduler")) as (ex, slots):
+    with sw.open_executor(executor_kw.get("workers"), executor_kw.get("scheduler"), plan.models) as (ex, slots):
         return sw.run_sweep(plan, out_dir, ex, checkpoint_every=checkpoint_every, slots=slots)
 
 

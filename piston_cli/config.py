@@ -464,4 +464,9 @@ def to_toml(cfg: RunConfig) -> str:
 
 def config_hash(cfg: RunConfig) -> str:
     """Short content hash of the resolved configuration (names runs in data directories)."""
-    return hashlib.sha256(to_toml(cfg).encode()).hexdigest()[:16]
+    return toml_hash(to_toml(cfg))
+
+
+def toml_hash(text: str) -> str:
+    """:func:`config_hash` of a configuration from its :func:`to_toml` text, when that is at hand."""
+    return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -239,7 +239,7 @@ def test_runtime_failure_is_recorded_and_the_others_complete(tmp_path, monkeypat
     assert ex2.submitted == 1 and res2.counts["completed"] == 4
     # the CLI exits non-zero when runs failed, after running the rest
     monkeypatch.setattr(runner, "run", flaky)
-    monkeypatch.setattr(sw.execute, "local_executor", lambda n=None: ThreadPoolExecutor(2))
+    monkeypatch.setattr(sw.execute, "local_executor", lambda n=None, models=(): ThreadPoolExecutor(2))
     (out / plan.runs[2].file).unlink()
     r = CliRunner().invoke(cli, ["sweep", str(cfgp), "--vary", "M=100,1000", "--seeds", "2", "-o", str(out)])
     assert r.exit_code == 1 and "1 of 4 runs failed" in r.output
@@ -358,11 +358,20 @@ def _crash_sweep(tmp_path, monkeypatch, mode):
 
 
 def _assert_like_a_lone_run(tmp_path, out, spec):
+    """MD: bit for bit. ODE: to 1e-9 (two ODE runs of one configuration in one process already
+    differ in the last bits)."""
     from piston_cli import runner
 
     cfg = from_dict(__import__("tomllib").loads(spec.config_toml))
-    runner.run(cfg, tmp_path / f"ref-{spec.hash}.h5", quiet=True)
-    _same_obs(out / spec.file, tmp_path / f"ref-{spec.hash}.h5")
+    ref = tmp_path / f"ref-{spec.hash}.h5"
+    runner.run(cfg, ref, quiet=True)
+    if cfg.model == "md":
+        _same_obs(out / spec.file, ref)
+        return
+    oa, ob = _obs(out / spec.file), _obs(ref)
+    assert oa.keys() == ob.keys() and oa
+    for k in oa:
+        assert oa[k].shape == ob[k].shape and np.allclose(oa[k], ob[k], rtol=1e-9, atol=1e-9, equal_nan=True), k
 
 
 @pytest.mark.timeout(900)
@@ -399,9 +408,10 @@ def _dask_crash_sweep(tmp_path, monkeypatch, mode):
     distributed = pytest.importorskip("distributed")
     import dask
 
-    cfgp = _write(tmp_path, MD)
+    # ODE runs: a restarted dask worker has no numba warm-up to redo before its next task
+    cfgp = _write(tmp_path, ODE)
     out = tmp_path / "sw"
-    plan = sw.plan_sweep(cfgp, ["M=20,50"], 2)
+    plan = sw.plan_sweep(cfgp, ["M=100,1000"], 2)
     target = plan.runs[1]
     monkeypatch.setenv(sw.worker.TEST_KILL_ENV, target.file + mode)  # inherited by the nannies' workers
     # one task at a time per worker: a dying worker takes no innocent queued task with it; the
@@ -469,6 +479,26 @@ def test_dask_local_cluster_gives_the_local_results_bit_for_bit(tmp_path, cli):
     assert [{k: e[k] for k in keys} for e in ia] == [{k: e[k] for k in keys} for e in ib]
     # the dask workers warmed themselves on their first task: no run loaded or compiled a kernel
     assert all(e["worker"]["numba_new"] == 0 == e["worker"]["numba_compiled"] for e in ib)
+
+
+def test_read_observable_gives_read_runs_series_and_attributes(tmp_path):
+    """The index's read-back (analyse_file) takes one series and three attributes: the same
+    values read_run gives, and a clear OutputError for a file that is not a run."""
+    from piston_cli import runner
+    from piston_cli.io.h5md import read_observable, read_run
+
+    cfg = from_dict(__import__("tomllib").loads(sw.plan_sweep(_write(tmp_path, ODE), [], 1).runs[0].config_toml))
+    runner.run(cfg, tmp_path / "r.h5", quiet=True)
+    d = read_run(tmp_path / "r.h5")
+    t, x, attrs = read_observable(tmp_path / "r.h5", "piston/position", ("config", "stop_reason", "wall_seconds", "nope"))
+    assert np.array_equal(t, d.time) and np.array_equal(x, d.obs["piston/position"])
+    assert attrs == {"config": d.config_toml, "stop_reason": d.attrs["stop_reason"],
+                     "wall_seconds": d.attrs["wall_seconds"], "nope": None}
+    with pytest.raises(OutputError, match="observable 'piston/nothing'"):
+        read_observable(tmp_path / "r.h5", "piston/nothing")
+    (tmp_path / "junk.h5").write_text("not hdf5")
+    with pytest.raises(OutputError, match="cannot open HDF5 file"):
+        read_observable(tmp_path / "junk.h5", "piston/position")
 
 
 # -------------------------------------------------------------------------------- stats

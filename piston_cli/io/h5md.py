@@ -743,6 +743,34 @@ def is_h5md(path) -> bool:
         return False
 
 
+def read_observable(path, name: str, attrs: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """``(time, value, {attr: value})`` of one observable (e.g. ``"piston/position"``) and a few
+    attributes of /parameters, without reading the rest of the file: each HDF5 attribute read
+    costs about as much as a small data set, and :func:`read_run` reads them all.
+
+    Raises :class:`~piston_cli.errors.OutputError` like :func:`read_run`."""
+    p = Path(path)
+    try:
+        f = h5py.File(p, "r")
+    except (OSError, ValueError) as exc:
+        raise OutputError(f"{p}: cannot open HDF5 file: {exc}") from None
+    with f:
+        try:
+            g = f["observables"][name]
+            params = f["parameters"].attrs
+            out = {}
+            for key in attrs:
+                try:
+                    out[key] = _decode(params[key]) if key in params else None
+                except OSError:  # unreadable, as in _read_attrs
+                    out[key] = None
+            time, value = g["time"][()], g["value"][()]
+        except KeyError as exc:
+            raise OutputError(f"{p}: not a granpiston H5MD file with observable {name!r} ({exc})") from None
+    n = min(len(time), len(value))  # a writer killed mid-flush may leave one extent a block longer
+    return time[:n], value[:n], out
+
+
 def read_run(path) -> RunData:
     """Read a whole granpiston run file into memory.
 

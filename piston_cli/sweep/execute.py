@@ -4,15 +4,16 @@ dask.distributed client's executor; progress, Ctrl-C/SIGTERM, the index kept up 
 from __future__ import annotations
 
 import os
+import queue
 import signal
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Mapping
+from typing import Callable, Mapping, Sequence
 
 from piston_cli.errors import GranpistonError, OutputError
 from piston_cli.sweep.index import (
@@ -103,13 +104,15 @@ class SweepResult:
                 f"wall {self.wall_seconds:.1f} s; index {self.out_dir / INDEX_NAME}")
 
 
-def local_executor(workers: int | None = None) -> Executor:
-    """The local default: a spawn-context process pool whose workers warm the numba cache once."""
+def local_executor(workers: int | None = None, models: Sequence[str] = ("md",)) -> Executor:
+    """The local default: a spawn-context process pool whose workers warm up once for the given
+    models (for "md": the numba kernels loaded; an ODE-only sweep does not pay for that)."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     n = workers or os.cpu_count() or 1
-    return ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"), initializer=_pool_initializer)
+    return ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"), initializer=_pool_initializer,
+                               initargs=(tuple(models),))
 
 
 def _worker_pids(executor: Executor) -> list[int]:
@@ -203,16 +206,22 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
     pool = _Pool(executor)
     crashes: dict[str, int] = {}  # run hash -> times the worker running it died
 
+    finished: queue.SimpleQueue = queue.SimpleQueue()  # futures, as they finish
+
     def submit(spec: RunSpec) -> Future:
         fut = pool.submit(task, spec.config_toml, str(out_dir / spec.file), checkpoint_every, flush_seconds)
         futures[fut] = spec
+        fut.add_done_callback(finished.put)
         return fut
 
     try:
         try:
             pending = {submit(spec) for spec in todo}
+            last_show = 0.0
             while pending:
-                done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                # O(1) per finished run: no wait() over every pending future at each wake-up
+                done = _drain(finished, timeout=0.5) & pending
+                pending -= done
                 if any(_broken(f) for f in done):
                     # a broken local pool fails all its futures at once, the innocent ones too
                     wait(pending)
@@ -227,10 +236,13 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
                 else:
                     for fut in done:
                         ran += _collect(fut, futures[fut], index, records, prog)
-                pool.note_processes()
-                n_running = _mark_running(pending, futures, index, slots)
-                index.write(force=False)
-                prog.show(index.counts(), n_running)
+                now = time.monotonic()
+                if now - last_show >= 0.5 or not pending:  # the per-run scans, twice a second
+                    last_show = now
+                    pool.note_processes()
+                    n_running = _mark_running(pending, futures, index, slots)
+                    index.write(force=False)
+                    prog.show(index.counts(), n_running)
         except KeyboardInterrupt:
             interrupted = "SIGTERM" if terminated else "SIGINT"
             _stop(pool.current, futures, index, records, prog, stop_file)
@@ -300,6 +312,19 @@ class _Pool:
     def close(self) -> None:
         for ex in self.ours:
             ex.shutdown(wait=True, cancel_futures=True)
+
+
+def _drain(finished: queue.SimpleQueue, timeout: float) -> set:
+    """The futures finished so far: waits up to ``timeout`` for the first one, then takes all."""
+    try:
+        out = {finished.get(timeout=timeout)}
+    except queue.Empty:
+        return set()
+    while True:
+        try:
+            out.add(finished.get_nowait())
+        except queue.Empty:
+            return out
 
 
 def _broken(fut: Future) -> bool:
@@ -459,9 +484,10 @@ def _stop(executor: Executor, futures: dict, index: _Index, records: list, prog:
 
 
 @contextmanager
-def open_executor(workers: int | None = None, scheduler: str | None = None):
+def open_executor(workers: int | None = None, scheduler: str | None = None, models: Sequence[str] = ("md",)):
     """``(executor, slots)``: a dask.distributed client's executor when ``scheduler`` is given
-    (``tcp://HOST:PORT``; slots = the cluster's worker threads), else the local process pool."""
+    (``tcp://HOST:PORT``; slots = the cluster's worker threads; a dask worker warms up on its
+    first task), else the local process pool, warmed up for ``models``."""
     if scheduler:
         try:
             from distributed import Client
@@ -479,7 +505,7 @@ def open_executor(workers: int | None = None, scheduler: str | None = None):
         finally:
             client.close()
         return
-    ex = local_executor(workers)
+    ex = local_executor(workers, models)
     try:
         yield ex, ex._max_workers
     finally:
@@ -493,6 +519,6 @@ def sweep(config_path, vary, seeds, out_dir, *, overrides=(), workers: int | Non
     plan = plan_sweep(config_path, vary, seeds, overrides)
     if executor is not None:
         return run_sweep(plan, out_dir, executor, **kw)
-    with open_executor(workers, scheduler) as (ex, slots):
+    with open_executor(workers, scheduler, plan.models) as (ex, slots):
         kw.setdefault("slots", slots)
         return run_sweep(plan, out_dir, ex, **kw)

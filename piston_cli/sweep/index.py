@@ -159,6 +159,7 @@ class _Index:
             )
             self.entries[spec.hash] = e
         self._last = 0.0
+        self._cost = 0.0  # wall seconds of the last write
         self.dirty = True
 
     def update(self, h: str, rec: Mapping[str, Any]) -> None:
@@ -181,9 +182,10 @@ class _Index:
 
     def write(self, force: bool = True) -> None:
         now = time.monotonic()
-        if not force and (not self.dirty or now - self._last < 1.0):
+        # between forced writes, at most once a second and at most ~5 % of the parent's time (a
+        # large index costs tens of ms to write; the workers need the cores)
+        if not force and (not self.dirty or now - self._last < max(1.0, 20.0 * self._cost)):
             return
-        self._last = now
         self.dirty = False
         p = self.plan
         doc = dict(
@@ -199,3 +201,5 @@ class _Index:
             runs=list(self.entries.values()),
         )
         write_json_atomic(self.path, doc)
+        self._last = time.monotonic()
+        self._cost = self._last - now

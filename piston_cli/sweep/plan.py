@@ -12,7 +12,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from piston_cli.config import apply_overrides, config_hash, from_dict, parse_override, parse_toml_text, to_toml
+from piston_cli.config import apply_overrides, from_dict, parse_override, parse_toml_text, to_toml, toml_hash
 from piston_cli.errors import ConfigError
 
 
@@ -45,6 +45,11 @@ class SweepPlan:
     @property
     def keys(self) -> list[str]:
         return list(self.vary)
+
+    @property
+    def models(self) -> tuple[str, ...]:
+        """The models its runs use (``--vary model=...`` may mix them), for the workers' warm-up."""
+        return tuple(sorted({s.model for s in self.runs}))
 
 
 def parse_vary(items: Iterable[str]) -> dict[str, list[str]]:
@@ -141,11 +146,12 @@ def plan_sweep(config_path: str | Path, vary: Sequence[str] | Mapping[str, list[
         point = {k: parse_override(s)[1] for k, s in zip(keys, sets)}
         for r, s in enumerate(seed_list):
             cfg = cfg0.replace(seed=s)
-            h = config_hash(cfg)
+            run_toml = to_toml(cfg)
+            h = toml_hash(run_toml)  # = config_hash(cfg), without a second to_toml
             if h in seen:
                 raise ConfigError(f"sweep points {seen[h]} and {label} resolve to the same configuration")
             seen[h] = label
-            plan.runs.append(RunSpec(point, dict(zip(keys, combo)), r, s, h, f"{h}.h5", to_toml(cfg)))
+            plan.runs.append(RunSpec(point, dict(zip(keys, combo)), r, s, h, f"{h}.h5", run_toml))
     return plan
 
 

@@ -9,7 +9,7 @@ import tempfile
 import time
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 from piston_cli.config import from_dict
 from piston_cli.errors import GranpistonError, OutputError
@@ -38,15 +38,32 @@ def _numba_state() -> tuple[int, int]:
             sum(sum(d.stats.cache_misses.values()) for d in ds))
 
 
-def warm_worker() -> dict:
-    """Import the MD engine and run a tiny MD scene once per process, so that the numba kernels
-    are loaded from the on-disk cache (or compiled into it) before the first real run. Idempotent."""
-    if "seconds" in _WARM:
-        return dict(_WARM["info"])
+def warm_worker(models: Sequence[str] = ("md",)) -> dict:
+    """Prepare this process, once per model, for the runs of a sweep: the MD engine is imported
+    and a tiny MD scene run, so that the numba kernels are loaded from the on-disk cache (or
+    compiled into it) before the first real run; the other models (no numba) import the ODE
+    engine and the file writer only. Idempotent."""
+    done = _WARM.setdefault("models", set())
+    t0 = time.monotonic()
+    for model in models:
+        if model in done:
+            continue
+        if model == "md":
+            _warm_md()
+        else:
+            import piston_cli.io.h5md  # noqa: F401
+            import piston_cli.ode  # noqa: F401
+            import piston_cli.runner  # noqa: F401
+        done.add(model)
+    _WARM["seconds"] = _WARM.get("seconds", 0.0) + time.monotonic() - t0
+    loaded, misses = _numba_state()
+    return dict(pid=os.getpid(), warm_seconds=_WARM["seconds"], numba_loaded=loaded, numba_compiled=misses)
+
+
+def _warm_md() -> None:
     # pool workers usually fill the cores already: no second process to compile the event loop
     # (md/precompile.py) beside each of them
     os.environ.setdefault("GRANPISTON_PRECOMPILE", "0")
-    t0 = time.monotonic()
     from piston_cli import runner
 
     cfg = from_dict(dict(model="md", N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0, T2=1.0,
@@ -58,23 +75,19 @@ def warm_worker() -> dict:
     # as a run's own compiles are (numba's front end ~25 % faster)
     with gc_paused(), tempfile.TemporaryDirectory(prefix="granpiston-warm-") as tmp:
         runner.run(cfg, Path(tmp) / "warm.h5", quiet=True, checkpoint_every=1e9, flush_seconds=1e9)
-    loaded, misses = _numba_state()
-    _WARM["seconds"] = time.monotonic() - t0
-    _WARM["info"] = dict(pid=os.getpid(), warm_seconds=_WARM["seconds"], numba_loaded=loaded, numba_compiled=misses)
-    return dict(_WARM["info"])
 
 
-def _pool_initializer() -> None:
+def _pool_initializer(models: Sequence[str] = ("md",)) -> None:
     """Local pool workers: own process group (a terminal Ctrl-C reaches only the parent, which
     forwards exactly one SIGINT to each worker), SIGINT ignored while idle (the runner installs
-    its own handler for the duration of a run), then the numba warm-up."""
+    its own handler for the duration of a run), then the warm-up for the sweep's models."""
     try:
         os.setpgrp()
     except OSError:
         pass
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        warm_worker()
+        warm_worker(models)
     except Exception:  # a failed warm-up shows again, with its message, in the first run
         pass
 
@@ -98,25 +111,26 @@ def analyse_file(path: Path, *, eta_collapse: float = 0.5, wall_distance: float 
                  onset_fraction: float = 0.2) -> dict:
     """Collapse side and time, onset time, final X, wall time, stop reason of one run file."""
     from piston_cli.analysis.collapse import first_collapse, onset_time
-    from piston_cli.io.h5md import read_run
+    from piston_cli.io.h5md import read_observable
 
-    d = read_run(path)
+    # only the piston's series and three attributes: read_run would read every attribute and
+    # series, several times the cost of this whole analysis
+    t, x, attrs = read_observable(path, "piston/position", ("config", "wall_seconds", "stop_reason"))
     try:
-        cfg = from_dict(tomllib.loads(d.config_toml))
-        x = d.obs["piston/position"]
-    except (tomllib.TOMLDecodeError, KeyError, GranpistonError) as exc:
+        cfg = from_dict(tomllib.loads(attrs["config"] or ""))
+    except (tomllib.TOMLDecodeError, GranpistonError) as exc:
         raise OutputError(f"{path}: cannot analyse the run ({type(exc).__name__}: {exc})") from None
-    c = first_collapse(d.time, x, cfg.Lx, cfg.N1, cfg.N2, cfg.Ly, cfg.sigma,
+    c = first_collapse(t, x, cfg.Lx, cfg.N1, cfg.N2, cfg.Ly, cfg.sigma,
                        eta_collapse=eta_collapse, wall_distance=wall_distance)
-    wall = d.attrs.get("wall_seconds")
+    wall = attrs["wall_seconds"]
     return dict(
         collapse_side=c.side,
         collapse_time=c.time,
-        onset_time=onset_time(d.time, x, cfg.Lx, onset_fraction),
+        onset_time=onset_time(t, x, cfg.Lx, onset_fraction),
         X_final=float(x[-1]) if len(x) else None,
-        t_final=float(d.time[-1]) if len(d.time) else None,
+        t_final=float(t[-1]) if len(t) else None,
         wall_seconds=float(wall) if wall is not None else None,
-        stop_reason=d.attrs.get("stop_reason"),
+        stop_reason=attrs["stop_reason"],
     )
 
 
@@ -126,8 +140,8 @@ def run_one(config_toml: str, out: str, checkpoint_every: float = 60.0, flush_se
     t0 = time.monotonic()
     out_p = Path(out)
     rec: dict[str, Any] = dict(file=out_p.name, pid=os.getpid(), host=_hostname())
-    try:
-        warm = warm_worker()
+    try:  # a no-op once the pool's initializer (or an earlier task on a dask worker) warmed it
+        warm = warm_worker((tomllib.loads(config_toml).get("model", "md"),))
         rec["warm_seconds"] = warm["warm_seconds"]
     except Exception as exc:  # pragma: no cover - the real run below reports the cause
         rec["warm_error"] = f"{type(exc).__name__}: {exc}"
@@ -149,6 +163,9 @@ def _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0) ->
     from piston_cli import runner
     from piston_cli.errors import RunInterrupted
 
+    phases = rec.setdefault("phase_seconds", {})  # for benchmarks/bench_sweep.py; not in the index
+    tick = time.monotonic()
+    phases["before"] = tick - t0
     try:
         cfg = from_dict(tomllib.loads(config_toml))
         status, stored = file_status(out_p)
@@ -160,6 +177,8 @@ def _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0) ->
                       and cfg.model == "md" and ckpt.exists())
             rec["ran"] = "resumed" if resume else "started"
             n0 = _numba_state()
+            phases["check"] = time.monotonic() - tick
+            tick = time.monotonic()
             try:
                 runner.run(cfg, out_p, overwrite=not resume, resume=resume, quiet=True,
                            checkpoint_every=checkpoint_every, flush_seconds=flush_seconds)
@@ -169,7 +188,10 @@ def _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0) ->
             n1 = _numba_state()
             rec["numba_new"] = n1[0] - n0[0]  # specialisations loaded/compiled during this run
             rec["numba_compiled"] = n1[1] - n0[1]
+            phases["run"] = time.monotonic() - tick
+            tick = time.monotonic()
         rec.update(analyse_file(out_p))
+        phases["analyse"] = time.monotonic() - tick
         rec["status"] = "completed"
     except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on
         msg = str(exc) if isinstance(exc, GranpistonError) else f"{type(exc).__name__}: {exc}"

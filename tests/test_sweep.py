@@ -449,13 +449,13 @@ def test_second_sweep_in_the_same_directory_is_refused(tmp_path):
     cfgp = _write(tmp_path, ODE)
     out = tmp_path / "sw"
     out.mkdir()
-    lock = sw._try_lock(out / sw.SWEEP_LOCK)
+    lock = sw.try_lock(out / sw.SWEEP_LOCK)
     try:
         with pytest.raises(OutputError, match="another granpiston sweep"):
             with ThreadPoolExecutor(1) as ex:
                 sw.run_sweep(sw.plan_sweep(cfgp, [], 1), out, ex)
     finally:
-        sw._unlock(lock)
+        sw.unlock(lock)
 
 
 def test_dask_local_cluster_gives_the_local_results_bit_for_bit(tmp_path, cli):

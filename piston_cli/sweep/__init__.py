@@ -23,7 +23,8 @@ or an MD run without checkpoint, is rerun from the start.
 
 Modules: :mod:`~piston_cli.sweep.plan` (runs and seeds), :mod:`~piston_cli.sweep.index` (the
 directory's files, locks and ``index.json``), :mod:`~piston_cli.sweep.worker` (the task run in a
-worker) and :mod:`~piston_cli.sweep.execute` (the executors, signals and progress). The names
+worker), :mod:`~piston_cli.sweep.execute` (the executors, signals and progress) and
+:mod:`~piston_cli.sweep.crash` (a local pool that survives a dying worker). The names
 below are the public surface used by the CLI, ``stats`` and the benchmarks.
 """
 
@@ -42,9 +43,9 @@ from piston_cli.sweep.index import (  # noqa: F401
     STATUSES,
     STOP_NAME,
     SWEEP_LOCK,
-    _try_lock,
-    _unlock,
     read_index,
+    try_lock,
+    unlock,
     write_json_atomic,
 )
 from piston_cli.sweep.plan import RunSpec, SweepPlan, derive_seeds, parse_vary, plan_sweep, rerun_command  # noqa: F401

@@ -9,7 +9,6 @@ import signal
 import sys
 import time
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,14 +19,14 @@ from piston_cli.sweep.index import (
     INDEX_NAME,
     STOP_NAME,
     SWEEP_LOCK,
-    _RESULT_KEYS,
-    _Index,
-    _try_lock,
-    _unlock,
-    lock_pid,
+    RESULT_KEYS,
+    Index,
+    try_lock,
+    unlock,
 )
+from piston_cli.sweep.crash import LocalPool, after_crash, is_broken
 from piston_cli.sweep.plan import RunSpec, SweepPlan, plan_sweep
-from piston_cli.sweep.worker import _pool_initializer, analyse_file, file_status, run_one
+from piston_cli.sweep.worker import analyse_file, file_status, pool_initializer, run_one
 
 
 class SweepInterrupted(GranpistonError):
@@ -71,6 +70,14 @@ class _Progress:
         self.stream.flush()
         self._shown = True
 
+    def note(self, msg: str) -> None:
+        """One line on the stream, below the progress line if one is shown."""
+        try:
+            self.stream.write(("\n" if self.enabled and self._shown else "") + msg + "\n")
+            self.stream.flush()
+        except (OSError, ValueError):
+            pass
+
     def close(self) -> None:
         if self.enabled and self._shown:
             self.stream.write("\n")
@@ -111,7 +118,7 @@ def local_executor(workers: int | None = None, models: Sequence[str] = ("md",)) 
     from concurrent.futures import ProcessPoolExecutor
 
     n = workers or os.cpu_count() or 1
-    return ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"), initializer=_pool_initializer,
+    return ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"), initializer=pool_initializer,
                                initargs=(tuple(models),))
 
 
@@ -143,7 +150,7 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path, executor: Executor, *,
         raise OutputError(f"{out_dir}: cannot create directory ({exc.strerror or exc})") from None
     if not os.access(out_dir, os.W_OK | os.X_OK):
         raise OutputError(f"{out_dir}: directory is not writable")
-    dir_lock = _try_lock(out_dir / SWEEP_LOCK)
+    dir_lock = try_lock(out_dir / SWEEP_LOCK)
     if dir_lock is None:
         raise OutputError(f"{out_dir}: another granpiston sweep is running in this directory")
     stream = progress_stream if progress_stream is not None else sys.stderr
@@ -153,7 +160,7 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path, executor: Executor, *,
         return _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, stream,
                                  progress, task, t_start, slots)
     finally:
-        _unlock(dir_lock)
+        unlock(dir_lock)
 
 
 def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, stream, progress,
@@ -161,7 +168,7 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
     stop_file = out_dir / STOP_NAME
     if stop_file.exists():  # left by an interrupted call: this call runs again
         stop_file.unlink()
-    index = _Index(out_dir, plan)
+    index = Index(out_dir, plan)
     records: list[dict] = []
     todo: list[RunSpec] = []
     skipped = 0
@@ -171,7 +178,7 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
         if status == "completed" and stored == spec.config_toml:
             old = index.old.get(spec.hash)
             if old and old.get("status") == "completed":
-                index.update(spec.hash, {k: old.get(k) for k in ("status", *_RESULT_KEYS)})
+                index.update(spec.hash, {k: old.get(k) for k in ("status", *RESULT_KEYS)})
                 if isinstance(old.get("worker"), dict):
                     index.entries[spec.hash]["worker"] = old["worker"]
             else:
@@ -203,7 +210,7 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
         old_term = signal.signal(signal.SIGTERM, on_term)
     except ValueError:  # not the main thread
         old_term = None
-    pool = _Pool(executor)
+    pool = LocalPool(executor)
     crashes: dict[str, int] = {}  # run hash -> times the worker running it died
 
     finished: queue.SimpleQueue = queue.SimpleQueue()  # futures, as they finish
@@ -222,16 +229,16 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
                 # O(1) per finished run: no wait() over every pending future at each wake-up
                 done = _drain(finished, timeout=0.5) & pending
                 pending -= done
-                if any(_broken(f) for f in done):
+                if any(is_broken(f) for f in done):
                     # a broken local pool fails all its futures at once, the innocent ones too
                     wait(pending)
                     done, pending = done | pending, set()
                     codes = pool.replace()
-                    victims = [futures[f] for f in done if _broken(f)]
+                    victims = [futures[f] for f in done if is_broken(f)]
                     for fut in done:
-                        if not _broken(fut):
+                        if not is_broken(fut):
                             ran += _collect(fut, futures[fut], index, records, prog)
-                    again = _after_crash(victims, codes, crashes, out_dir, index, records, prog, stream)
+                    again = after_crash(victims, codes, crashes, out_dir, index, records, prog)
                     pending = {submit(spec) for spec in again}
                 else:
                     for fut in done:
@@ -273,47 +280,6 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
     return result
 
 
-# ------------------------------------------------------------------- a local worker that dies
-class _Pool:
-    """The executor runs are submitted to. A local process pool broken by a dying worker (OOM
-    kill, segfault) is replaced by a fresh one of the same make; the replacements are ours to
-    shut down. ``procs`` keeps the current pool's processes, whose exit codes name the cause."""
-
-    def __init__(self, executor: Executor):
-        self.current = executor
-        self.ours: list[Executor] = []
-        self.procs: dict = {}
-
-    def note_processes(self) -> None:
-        self.procs.update(getattr(self.current, "_processes", None) or {})
-
-    def submit(self, *args) -> Future:
-        try:
-            fut = self.current.submit(*args)
-        except BrokenProcessPool as exc:  # broke since the last wait: this run joins its victims
-            fut = Future()
-            fut.set_exception(exc)
-        self.note_processes()
-        return fut
-
-    def replace(self) -> dict[int, int | None]:
-        """Wait until the broken pool's workers have exited (a run in progress in a surviving
-        worker writes its checkpoint on the pool's SIGTERM and frees its file), start a fresh pool,
-        and return the old workers' exit codes by pid."""
-        old = self.current
-        old.shutdown(wait=True)
-        codes = {pid: p.exitcode for pid, p in self.procs.items()}
-        self.current = ProcessPoolExecutor(max_workers=old._max_workers, mp_context=old._mp_context,
-                                           initializer=old._initializer, initargs=old._initargs)
-        self.ours.append(self.current)
-        self.procs = {}
-        return codes
-
-    def close(self) -> None:
-        for ex in self.ours:
-            ex.shutdown(wait=True, cancel_futures=True)
-
-
 def _drain(finished: queue.SimpleQueue, timeout: float) -> set:
     """The futures finished so far: waits up to ``timeout`` for the first one, then takes all."""
     try:
@@ -326,75 +292,7 @@ def _drain(finished: queue.SimpleQueue, timeout: float) -> set:
         except queue.Empty:
             return out
 
-
-def _broken(fut: Future) -> bool:
-    return not fut.cancelled() and isinstance(fut.exception(), BrokenProcessPool)
-
-
-def _exit_cause(code: int | None) -> str:
-    if code is None:
-        return "its worker process was lost"
-    if code < 0:
-        try:
-            return f"its worker process was killed by {signal.Signals(-code).name}"
-        except ValueError:
-            return f"its worker process was killed by signal {-code}"
-    return f"its worker process exited with code {code}"
-
-
-def _after_crash(victims: list[RunSpec], codes: dict[int, int | None], crashes: dict[str, int],
-                 out_dir: Path, index: _Index, records: list, prog: "_Progress", stream) -> list[RunSpec]:
-    """The runs a broken pool failed: the ones to submit again to the fresh pool.
-
-    A run was in flight if its lock file names a worker of the broken pool (the lock file stays
-    when its holder dies; a run that ends, or stops on the pool's SIGTERM, removes it). The dead
-    worker is the one whose exit was neither clean nor that SIGTERM; if none is, every run in
-    flight counts. Such a run is run once more and failed with the cause if its worker dies again;
-    the other victims are resubmitted without counting."""
-    causes = {}  # run hash -> the exit of the worker that held its lock
-    for spec in victims:
-        pid = lock_pid(out_dir / (spec.file + ".lock"))
-        if pid in codes:
-            causes[spec.hash] = codes[pid]
-    dead = {h for h, c in causes.items() if c not in (0, -signal.SIGTERM)} or set(causes)
-    causes = {h: _exit_cause(c) for h, c in causes.items()}
-    if not causes:  # a worker died outside any run (in its warm-up, say): count the break itself
-        crashes[""] = crashes.get("", 0) + 1
-        if crashes[""] >= 3:  # no run can start: fail them all rather than loop
-            cause = next((_exit_cause(c) for c in codes.values() if c not in (0, -signal.SIGTERM)),
-                         "its worker process died before running it")
-            dead = {spec.hash for spec in victims}
-            causes = {h: cause for h in dead}
-            crashes.update({h: 1 for h in dead})
-    again = []
-    for spec in victims:
-        if spec.hash not in dead:
-            again.append(spec)
-            continue
-        cause = causes[spec.hash]
-        crashes[spec.hash] = crashes.get(spec.hash, 0) + 1
-        if crashes[spec.hash] < 2:
-            _note(stream, prog, f"sweep: {spec.file}: {cause}; running it once more in a fresh pool")
-            again.append(spec)
-            continue
-        rec = dict(file=spec.file, hash=spec.hash, status="failed",
-                   error=f"{cause} while running it, on the first attempt and on the retry")
-        records.append(rec)
-        index.update(spec.hash, rec)
-        prog.done_here += 1
-        _note(stream, prog, f"sweep: {spec.file}: {cause} again; recorded as failed")
-    return again
-
-
-def _note(stream, prog: "_Progress", msg: str) -> None:
-    try:
-        stream.write(("\n" if prog.enabled and prog._shown else "") + msg + "\n")
-        stream.flush()
-    except (OSError, ValueError):
-        pass
-
-
-def _refresh_unfinished(index: _Index, out_dir: Path, still_running_elsewhere: bool) -> None:
+def _refresh_unfinished(index: Index, out_dir: Path, still_running_elsewhere: bool) -> None:
     """After an interrupt, the unfinished entries say what their files say. On a cluster the runs
     already started cannot be stopped from here: their files are "running" and stay so listed."""
     for e in index.entries.values():
@@ -415,7 +313,7 @@ def _refresh_unfinished(index: _Index, out_dir: Path, still_running_elsewhere: b
     index.dirty = True
 
 
-def _collect(fut: Future, spec: RunSpec, index: _Index, records: list, prog: _Progress) -> int:
+def _collect(fut: Future, spec: RunSpec, index: Index, records: list, prog: _Progress) -> int:
     if fut.cancelled():
         return 0
     try:
@@ -431,7 +329,7 @@ def _collect(fut: Future, spec: RunSpec, index: _Index, records: list, prog: _Pr
     return 1 if rec.get("ran") in ("started", "resumed") else 0
 
 
-def _mark_running(pending, futures, index: _Index, slots: int | None) -> int:
+def _mark_running(pending, futures, index: Index, slots: int | None) -> int:
     """Mark the runs in progress; returns their number. A dask executor's futures do not report
     running, so there the count is the number of unfinished runs capped at the worker slots."""
     running = [f for f in pending if f.running()]
@@ -445,7 +343,7 @@ def _mark_running(pending, futures, index: _Index, slots: int | None) -> int:
     return min(len(running), slots) if slots else len(running)
 
 
-def _stop(executor: Executor, futures: dict, index: _Index, records: list, prog: _Progress,
+def _stop(executor: Executor, futures: dict, index: Index, records: list, prog: _Progress,
           stop_file: Path) -> None:
     """Ctrl-C: cancel what has not started, ask the running runs to checkpoint, collect them."""
     try:  # tasks already handed to a worker but not started yet see it and do not start

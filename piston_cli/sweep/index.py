@@ -25,7 +25,7 @@ SWEEP_LOCK = ".sweep.lock"
 STOP_NAME = ".sweep.stop"
 
 
-def _try_lock(path: Path):
+def try_lock(path: Path):
     """Hold an exclusive flock on ``path`` (created), with this process's pid written in it; None
     if another process holds it, -1 if it cannot be created. A holder that dies releases the lock
     but leaves the file and its pid: the sweep reads it to tell which run a crashed worker ran."""
@@ -44,7 +44,7 @@ def _try_lock(path: Path):
         same = False
     if not same:
         os.close(fd)
-        return _try_lock(path)
+        return try_lock(path)
     try:
         os.ftruncate(fd, 0)
         os.write(fd, b"%d\n" % os.getpid())
@@ -61,7 +61,7 @@ def lock_pid(path: Path) -> int | None:
         return None
 
 
-def _unlock(lock) -> None:
+def unlock(lock) -> None:
     if lock == -1 or lock is None:
         return
     fd, path = lock
@@ -133,10 +133,13 @@ def read_index(out_dir: Path) -> dict:
 
 
 _WORKER_KEYS = ("host", "pid", "ran", "task_seconds", "warm_seconds", "numba_new", "numba_compiled")
-_RESULT_KEYS = ("collapse_side", "collapse_time", "onset_time", "X_final", "t_final", "wall_seconds", "stop_reason")
+RESULT_KEYS = ("collapse_side", "collapse_time", "onset_time", "X_final", "t_final", "wall_seconds", "stop_reason")
 
 
-class _Index:
+class Index:
+    """The entries of ``index.json`` for one plan, updated from the runs' records and written
+    whole (:func:`write_json_atomic`); the previous index's entries are kept in ``old``."""
+
     def __init__(self, out_dir: Path, plan: SweepPlan):
         self.path = out_dir / INDEX_NAME
         self.out_dir = out_dir
@@ -154,7 +157,7 @@ class _Index:
             e = dict(
                 hash=spec.hash, file=spec.file, params=_jsonable(spec.point), realization=spec.realization,
                 seed=spec.seed, model=spec.model, status="pending", error=None,
-                **{k: None for k in _RESULT_KEYS}, worker=None,
+                **{k: None for k in RESULT_KEYS}, worker=None,
                 command=rerun_command(plan, spec, out_dir),
             )
             self.entries[spec.hash] = e
@@ -164,7 +167,7 @@ class _Index:
 
     def update(self, h: str, rec: Mapping[str, Any]) -> None:
         e = self.entries[h]
-        for k in ("status", "error", *_RESULT_KEYS):
+        for k in ("status", "error", *RESULT_KEYS):
             if k in rec:
                 e[k] = _jsonable(rec[k])
         w = {k: rec[k] for k in _WORKER_KEYS if k in rec}

@@ -13,7 +13,7 @@ from typing import Any, Sequence
 
 from piston_cli.config import from_dict
 from piston_cli.errors import GranpistonError, OutputError
-from piston_cli.sweep.index import STOP_NAME, _try_lock, _unlock
+from piston_cli.sweep.index import STOP_NAME, try_lock, unlock
 
 _WARM: dict[str, Any] = {}
 
@@ -77,7 +77,7 @@ def _warm_md() -> None:
         runner.run(cfg, Path(tmp) / "warm.h5", quiet=True, checkpoint_every=1e9, flush_seconds=1e9)
 
 
-def _pool_initializer(models: Sequence[str] = ("md",)) -> None:
+def pool_initializer(models: Sequence[str] = ("md",)) -> None:
     """Local pool workers: own process group (a terminal Ctrl-C reaches only the parent, which
     forwards exactly one SIGINT to each worker), SIGINT ignored while idle (the runner installs
     its own handler for the duration of a run), then the warm-up for the sweep's models."""
@@ -148,7 +148,7 @@ def run_one(config_toml: str, out: str, checkpoint_every: float = 60.0, flush_se
     if (out_p.parent / STOP_NAME).exists():  # the sweep was interrupted before this run started
         rec.update(status="interrupted" if out_p.exists() else "pending", error=None)
         return rec
-    lock = _try_lock(out_p.with_name(out_p.name + ".lock"))
+    lock = try_lock(out_p.with_name(out_p.name + ".lock"))
     if lock is None:
         rec.update(status="running", error="another process is running this file")
         return rec
@@ -156,7 +156,7 @@ def run_one(config_toml: str, out: str, checkpoint_every: float = 60.0, flush_se
         _test_kill_hook(out_p)
         return _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0)
     finally:
-        _unlock(lock)
+        unlock(lock)
 
 
 def _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0) -> dict:

@@ -1,4 +1,4 @@
-"""Ensembles: `granpiston sweep` / `granpiston stats` (piston_cli/sweep.py, stats.py, cli_ensembles.py).
+"""Ensembles: `granpiston sweep` / `granpiston stats` (piston_cli/sweep/, stats.py, cli_ensembles.py).
 
 Small scenes only (ODE, and MD with N1 = N2 = 10): the whole file runs in well under a minute on
 two cores. The local pool and the dask LocalCluster use 2 workers at most.
@@ -239,7 +239,7 @@ def test_runtime_failure_is_recorded_and_the_others_complete(tmp_path, monkeypat
     assert ex2.submitted == 1 and res2.counts["completed"] == 4
     # the CLI exits non-zero when runs failed, after running the rest
     monkeypatch.setattr(runner, "run", flaky)
-    monkeypatch.setattr(sw, "local_executor", lambda n=None: ThreadPoolExecutor(2))
+    monkeypatch.setattr(sw.execute, "local_executor", lambda n=None, models=(): ThreadPoolExecutor(2))
     (out / plan.runs[2].file).unlink()
     r = CliRunner().invoke(cli, ["sweep", str(cfgp), "--vary", "M=100,1000", "--seeds", "2", "-o", str(out)])
     assert r.exit_code == 1 and "1 of 4 runs failed" in r.output
@@ -338,17 +338,124 @@ def test_ctrl_c_stops_the_sweep_cleanly_and_a_rerun_completes_it(tmp_path):
     _same_obs(out / f, tmp_path / "ref.h5")
 
 
+# ------------------------------------------------------------------------- crashed workers
+def _crash_sweep(tmp_path, monkeypatch, mode):
+    """A 4-run MD sweep on a local pool of 2 whose worker SIGKILLs itself on run 1 (once, or on
+    every attempt): the test hook of piston_cli/sweep/worker.py, inherited by the spawned workers."""
+    cfgp = _write(tmp_path, MD)
+    out = tmp_path / "sw"
+    plan = sw.plan_sweep(cfgp, ["M=20,50"], 2)
+    target = plan.runs[1]
+    monkeypatch.setenv(sw.worker.TEST_KILL_ENV, target.file + mode)
+    ex = sw.local_executor(2)
+    try:
+        res = sw.run_sweep(plan, out, ex, progress_stream=open(os.devnull, "w"))
+    finally:
+        ex.shutdown(wait=True)
+    assert (out / (target.file + ".killed")).exists()  # the hook did kill a worker
+    doc = json.loads((out / "index.json").read_text())
+    return plan, target, out, res, {e["hash"]: e for e in doc["runs"]}
+
+
+def _assert_like_a_lone_run(tmp_path, out, spec):
+    """MD: bit for bit. ODE: to 1e-9 (two ODE runs of one configuration in one process already
+    differ in the last bits)."""
+    from piston_cli import runner
+
+    cfg = from_dict(__import__("tomllib").loads(spec.config_toml))
+    ref = tmp_path / f"ref-{spec.hash}.h5"
+    runner.run(cfg, ref, quiet=True)
+    if cfg.model == "md":
+        _same_obs(out / spec.file, ref)
+        return
+    oa, ob = _obs(out / spec.file), _obs(ref)
+    assert oa.keys() == ob.keys() and oa
+    for k in oa:
+        assert oa[k].shape == ob[k].shape and np.allclose(oa[k], ob[k], rtol=1e-9, atol=1e-9, equal_nan=True), k
+
+
+@pytest.mark.timeout(900)
+def test_local_worker_killed_once_is_rerun_in_a_fresh_pool(tmp_path, monkeypatch):
+    """kill -9 of the worker running one run breaks the process pool; the sweep starts a fresh
+    pool, runs that run once more and every other run too (none counted as failed)."""
+    plan, target, out, res, runs = _crash_sweep(tmp_path, monkeypatch, "")
+    assert res.counts == {"pending": 0, "running": 0, "completed": 4, "interrupted": 0, "failed": 0}
+    assert all(e["status"] == "completed" and e["error"] is None for e in runs.values())
+    for spec in plan.runs:
+        assert sw.file_status(out / spec.file) == ("completed", spec.config_toml)
+    assert not list(out.glob("*.lock")) and not list(out.glob("*.ckpt"))
+    # the rerun of the killed run and the resubmitted victims give the same data as lone runs
+    for spec in plan.runs:
+        _assert_like_a_lone_run(tmp_path, out, spec)
+
+
+@pytest.mark.timeout(900)
+def test_local_worker_killed_every_time_fails_that_run_only(tmp_path, monkeypatch):
+    plan, target, out, res, runs = _crash_sweep(tmp_path, monkeypatch, ":always")
+    assert res.counts == {"pending": 0, "running": 0, "completed": 3, "interrupted": 0, "failed": 1}
+    bad = runs[target.hash]
+    assert bad["status"] == "failed"
+    assert bad["error"] == ("its worker process was killed by SIGKILL while running it, "
+                            "on the first attempt and on the retry")
+    for spec in plan.runs:
+        if spec is not target:
+            assert runs[spec.hash]["status"] == "completed" and runs[spec.hash]["error"] is None
+            assert sw.file_status(out / spec.file)[0] == "completed"
+            _assert_like_a_lone_run(tmp_path, out, spec)
+
+
+def _dask_crash_sweep(tmp_path, monkeypatch, mode):
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    # ODE runs: a restarted dask worker has no numba warm-up to redo before its next task
+    cfgp = _write(tmp_path, ODE)
+    out = tmp_path / "sw"
+    plan = sw.plan_sweep(cfgp, ["M=100,1000"], 2)
+    target = plan.runs[1]
+    monkeypatch.setenv(sw.worker.TEST_KILL_ENV, target.file + mode)  # inherited by the nannies' workers
+    # one task at a time per worker: a dying worker takes no innocent queued task with it; the
+    # scheduler gives a task up after its second dead worker (KilledWorker)
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0,
+                          "distributed.scheduler.allowed-failures": 1}):
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                      dashboard_address=None) as cluster:
+            with sw.open_executor(scheduler=cluster.scheduler_address) as (ex, slots):
+                res = sw.run_sweep(plan, out, ex, slots=slots, progress_stream=open(os.devnull, "w"))
+    assert (out / (target.file + ".killed")).exists()
+    doc = json.loads((out / "index.json").read_text())
+    return plan, target, out, res, {e["hash"]: e for e in doc["runs"]}
+
+
+@pytest.mark.timeout(900)
+def test_dask_worker_killed_once_the_task_is_retried_and_the_index_is_right(tmp_path, monkeypatch):
+    plan, target, out, res, runs = _dask_crash_sweep(tmp_path, monkeypatch, "")
+    assert res.counts["completed"] == 4 and res.counts["failed"] == 0
+    assert all(e["status"] == "completed" and e["error"] is None for e in runs.values())
+    assert runs[target.hash]["worker"]["ran"] in ("started", "resumed")
+    _assert_like_a_lone_run(tmp_path, out, target)
+
+
+@pytest.mark.timeout(900)
+def test_dask_worker_killed_every_time_fails_that_run_only(tmp_path, monkeypatch):
+    plan, target, out, res, runs = _dask_crash_sweep(tmp_path, monkeypatch, ":always")
+    assert res.counts["completed"] == 3 and res.counts["failed"] == 1
+    bad = runs[target.hash]
+    assert bad["status"] == "failed" and bad["error"].startswith("KilledWorker")
+    assert all(runs[s.hash]["status"] == "completed" for s in plan.runs if s is not target)
+
+
 def test_second_sweep_in_the_same_directory_is_refused(tmp_path):
     cfgp = _write(tmp_path, ODE)
     out = tmp_path / "sw"
     out.mkdir()
-    lock = sw._try_lock(out / sw.SWEEP_LOCK)
+    lock = sw.try_lock(out / sw.SWEEP_LOCK)
     try:
         with pytest.raises(OutputError, match="another granpiston sweep"):
             with ThreadPoolExecutor(1) as ex:
                 sw.run_sweep(sw.plan_sweep(cfgp, [], 1), out, ex)
     finally:
-        sw._unlock(lock)
+        sw.unlock(lock)
 
 
 def test_dask_local_cluster_gives_the_local_results_bit_for_bit(tmp_path, cli):
@@ -372,6 +479,26 @@ def test_dask_local_cluster_gives_the_local_results_bit_for_bit(tmp_path, cli):
     assert [{k: e[k] for k in keys} for e in ia] == [{k: e[k] for k in keys} for e in ib]
     # the dask workers warmed themselves on their first task: no run loaded or compiled a kernel
     assert all(e["worker"]["numba_new"] == 0 == e["worker"]["numba_compiled"] for e in ib)
+
+
+def test_read_observable_gives_read_runs_series_and_attributes(tmp_path):
+    """The index's read-back (analyse_file) takes one series and three attributes: the same
+    values read_run gives, and a clear OutputError for a file that is not a run."""
+    from piston_cli import runner
+    from piston_cli.io.h5md import read_observable, read_run
+
+    cfg = from_dict(__import__("tomllib").loads(sw.plan_sweep(_write(tmp_path, ODE), [], 1).runs[0].config_toml))
+    runner.run(cfg, tmp_path / "r.h5", quiet=True)
+    d = read_run(tmp_path / "r.h5")
+    t, x, attrs = read_observable(tmp_path / "r.h5", "piston/position", ("config", "stop_reason", "wall_seconds", "nope"))
+    assert np.array_equal(t, d.time) and np.array_equal(x, d.obs["piston/position"])
+    assert attrs == {"config": d.config_toml, "stop_reason": d.attrs["stop_reason"],
+                     "wall_seconds": d.attrs["wall_seconds"], "nope": None}
+    with pytest.raises(OutputError, match="observable 'piston/nothing'"):
+        read_observable(tmp_path / "r.h5", "piston/nothing")
+    (tmp_path / "junk.h5").write_text("not hdf5")
+    with pytest.raises(OutputError, match="cannot open HDF5 file"):
+        read_observable(tmp_path / "junk.h5", "piston/position")
 
 
 # -------------------------------------------------------------------------------- stats

@@ -62,7 +62,7 @@ def _load(config: str, overrides, model: str | None = None):
 @click.argument("config", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", type=click.Path(), help="Output H5MD file [default: CONFIG name with .h5, in the working directory].")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help=SET_HELP)
-@click.option("--model", type=click.Choice(["md", "ode"]), help="Shortcut for --set model=...")
+@click.option("--model", type=click.Choice(["md", "ode", "langevin"]), help="Shortcut for --set model=...")
 @click.option("--from", "from_run", type=click.Path(dir_okay=False), metavar="RUN.h5", help="Start the ODE from the state (x, v, T1, T2) of a recorded run ...")
 @click.option("--at", "at", type=float, metavar="T", help="... at this time (the sample at or before T); implies --model ode.")
 @click.option("--overwrite", is_flag=True, help="Replace an existing output file.")

@@ -26,7 +26,7 @@ from piston_cli.errors import ConfigError
 MAX_INITIAL_AREA_FRACTION = 0.75
 ETA_CLOSE_PACKING = math.pi / (2.0 * math.sqrt(3.0))
 
-MODELS = ("md", "ode")
+MODELS = ("md", "ode", "langevin")
 CLOSURES = ("ideal", "enskog")
 ODE_METHODS = ("DOP853", "RK45", "Radau", "BDF", "LSODA")
 
@@ -50,6 +50,16 @@ class OdeConfig:
     method: str = "DOP853"
     rtol: float = 1e-10
     atol: float = 1e-12  # absolute tolerance, relative to the initial scale of each variable
+    # the piston's friction and kinetic temperature with its heat exchange (docs/theory.md 8)
+    piston_friction: bool = False
+
+
+@dataclass(frozen=True)
+class LangevinConfig:
+    """Options of the stochastic model (docs/theory.md 9)."""
+
+    step: float = 0.05  # step = step * (the fastest current rate)^-1
+    closure: str = "ideal"  # equation of state and Haff rate, as ode.closure
 
 
 @dataclass(frozen=True)
@@ -94,6 +104,7 @@ class RunConfig:
     seed: int = 0
     record: RecordConfig = field(default_factory=RecordConfig)
     ode: OdeConfig = field(default_factory=OdeConfig)
+    langevin: LangevinConfig = field(default_factory=LangevinConfig)
     md: MdConfig = field(default_factory=MdConfig)
     stop: StopConfig = field(default_factory=StopConfig)
 
@@ -144,6 +155,11 @@ _TABLES = {
         "method": ("str", False, "DOP853"),
         "rtol": ("float", False, 1e-10),
         "atol": ("float", False, 1e-12),
+        "piston_friction": ("bool", False, False),
+    },
+    "langevin": {
+        "step": ("float", False, 0.05),
+        "closure": ("str", False, "ideal"),
     },
     "md": {
         "tc": ("float", False, 1e-4),
@@ -338,6 +354,12 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
     _require_range("ode.rtol", ode["rtol"], 1e-14, 0.1, lo_open=False)
     _require_range("ode.atol", ode["atol"], 0.0, 1.0, lo_open=True)
 
+    # ---- langevin
+    lg = tables["langevin"]
+    _require_range("langevin.step", lg["step"], 0.0, 0.5, lo_open=True)
+    if lg["closure"] not in CLOSURES:
+        raise ConfigError(f"langevin.closure = {_fmt(lg['closure'])}: must be one of {', '.join(map(repr, CLOSURES))}")
+
     # ---- md
     md = tables["md"]
     if not 0.0 <= md["tc"] < top["t_end"]:
@@ -360,6 +382,7 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
         **top,
         record=RecordConfig(**rec),
         ode=OdeConfig(**ode),
+        langevin=LangevinConfig(**lg),
         md=MdConfig(**md),
         stop=StopConfig(**st),
     )
@@ -446,6 +469,12 @@ def to_dict(cfg: RunConfig) -> dict[str, Any]:
             out[f.name] = {k: v for k, v in dataclasses.asdict(value).items() if v is not None}
         elif value is not None:
             out[f.name] = value
+    # Keys added with the langevin model are left out at their defaults, so that the text (and
+    # the hash naming the run) of every configuration without them stays what it was.
+    if not cfg.ode.piston_friction:
+        out["ode"].pop("piston_friction", None)
+    if cfg.model != "langevin" and cfg.langevin == LangevinConfig():
+        out.pop("langevin", None)
     return out
 
 

@@ -26,4 +26,8 @@ COUNTERS = {
 }
 
 ODE = dict(COMMON)
+# The macroscopic model with ode.piston_friction also records the piston's kinetic temperature
+# Tp = M <V^2> of its fluctuations (docs/theory.md 8); energy/piston then holds M v^2/2 + Tp/2.
+ODE_FRICTION = {**COMMON, "piston/temperature": np.float64}
+LANGEVIN = dict(COMMON)
 MD = {**COMMON, **COUNTERS}

@@ -129,6 +129,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from piston_cli.config import ETA_CLOSE_PACKING, RunConfig
+from piston_cli.kinetics import friction_from_force
 
 __all__ = [
     "ETA_RANGE",
@@ -185,6 +186,7 @@ class OdeParams:
     sigma_ex: float  # excluded diameter for "enskog" (ignored by "ideal")
     F_res: float = 0.0  # constant reservoir force on the right face (P2 * Ly), 0 without
     closure: str = "ideal"
+    friction: bool = False  # the piston's friction and temperature (docs/theory.md 8)
     # derived (filled in __post_init__)
     s1: float = field(default=0.0, init=False)  # X_1 - l_1
     s2: float = field(default=0.0, init=False)  # X_2 - l_2
@@ -230,6 +232,7 @@ def params_from_config(cfg: RunConfig) -> OdeParams:
         sigma_ex=float(cfg.sigma),
         F_res=0.0 if cfg.F2 is None else float(cfg.F2),
         closure=cfg.ode.closure,
+        friction=bool(cfg.ode.piston_friction),
     )
 
 
@@ -293,16 +296,34 @@ def closure_enskog(p: OdeParams, X1, X2, l1, l2, T1, T2):
 _CLOSURES = {"ideal": closure_ideal, "enskog": closure_enskog}
 
 
-def physical_rhs(p: OdeParams, x: float, v: float, T1: float, T2: float):
-    """Time derivatives (dx, dv, dT1, dT2, dD) in physical variables (reference form)."""
+def friction_terms(p: OdeParams, F1: float, F2: float, T1: float, T2: float):
+    """(gamma_1, gamma_2): the piston's friction from each gas (docs/theory.md T7.5, contact
+    density from the closure's force; the reservoir of fig. 4 has none); zeros without friction."""
+    if not p.friction or p.fixed:
+        return 0.0, 0.0
+    g1 = friction_from_force(F1, T1, p.m) if p.N1 > 0 else 0.0
+    g2 = friction_from_force(F2 - p.F_res, T2, p.m) if p.N2 > 0 else 0.0
+    return g1, g2
+
+
+def physical_rhs(p: OdeParams, x: float, v: float, T1: float, T2: float, Tp: float = 0.0):
+    """Time derivatives (dx, dv, dT1, dT2, dD) in physical variables (reference form); with
+    ``p.friction`` also dTp, the piston temperature's (docs/theory.md 8)."""
     X1, X2 = x, p.Lx - x
     l1, l2 = X1 - p.s1, X2 - p.s2
     F1, F2, Z1, Z2, z1, z2 = _CLOSURES[p.closure](p, X1, X2, l1, l2, T1, T2)
-    dv = 0.0 if p.fixed else (F1 - F2) * p.invM
-    dT1 = (-F1 * v / p.N1 - z1 * T1) if p.N1 > 0 else 0.0
-    dT2 = ((F2 - p.F_res) * v / p.N2 - z2 * T2) if p.N2 > 0 else 0.0
+    g1, g2 = friction_terms(p, F1, F2, T1, T2)
+    dv = 0.0 if p.fixed else (F1 - F2 - (g1 + g2) * v) * p.invM
+    # friction work heats each gas by gamma_i v^2, heat (gamma_i/M)(T_i - Tp) flows to the piston
+    h1 = g1 * v * v - g1 * p.invM * (T1 - Tp)
+    h2 = g2 * v * v - g2 * p.invM * (T2 - Tp)
+    dT1 = ((-F1 * v + h1) / p.N1 - z1 * T1) if p.N1 > 0 else 0.0
+    dT2 = (((F2 - p.F_res) * v + h2) / p.N2 - z2 * T2) if p.N2 > 0 else 0.0
     dD = p.N1 * z1 * T1 + p.N2 * z2 * T2
-    return (0.0 if p.fixed else v), dv, dT1, dT2, dD
+    out = (0.0 if p.fixed else v), dv, dT1, dT2, dD
+    if p.friction:
+        out += (2.0 * p.invM * (g1 * (T1 - Tp) + g2 * (T2 - Tp)),)
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -358,11 +379,25 @@ def rhs(t: float, y, p: OdeParams):
         dq = v * p.L_acc / (l1 * l2)
     du1 = ((1.0 - Z1) * v / l1 - z1) if p.N1 > 0 else 0.0
     du2 = ((Z2 - 1.0) * v / l2 - z2) if p.N2 > 0 else 0.0
+    g1 = g2 = Tp = 0.0
+    if p.friction and not p.fixed:
+        # y[5] = Tp / T_h with T_h = m c^2 (docs/theory.md 8)
+        g1, g2 = friction_terms(p, F1, F2, T1, T2)
+        Tp = y[5] * p.m * c * c
+        if p.N1 > 0:
+            du1 += (g1 * v * v - g1 * p.invM * (T1 - Tp)) / (p.N1 * T1)
+        if p.N2 > 0:
+            du2 += (g2 * v * v - g2 * p.invM * (T2 - Tp)) / (p.N2 * T2)
+    dlnTh = 0.0
     if not p.fixed:
         dlnTh = p1 * (du1 - v / l1) + p2 * (du2 + v / l2)
-        dw = (F1 - F2) * p.invM / c - 0.5 * w * dlnTh
+        dw = (F1 - F2 - (g1 + g2) * v) * p.invM / c - 0.5 * w * dlnTh
     dD = p.N1 * z1 * T1 + p.N2 * z2 * T2
-    return [dq, dw, du1, du2, dD]
+    if not p.friction:
+        return [dq, dw, du1, du2, dD]
+    dTp = 2.0 * p.invM * (g1 * (T1 - Tp) + g2 * (T2 - Tp))
+    dth = 0.0 if p.fixed else dTp / (p.m * c * c) - y[5] * dlnTh
+    return [dq, dw, du1, du2, dD, dth]
 
 
 def to_state(p: OdeParams, x: float, v: float, T1: float, T2: float, D: float = 0.0) -> np.ndarray:
@@ -375,7 +410,15 @@ def to_state(p: OdeParams, x: float, v: float, T1: float, T2: float, D: float = 
     lnT1 = math.log(T1) if p.N1 > 0 else 0.0
     lnT2 = math.log(T2) if p.N2 > 0 else 0.0
     c = _thermal(p, lnT1, lnT2)[0]
-    return np.array([math.log(l1) - math.log(l2), 0.0 if p.fixed else v / c, u1, u2, D])
+    y = [math.log(l1) - math.log(l2), 0.0 if p.fixed else v / c, u1, u2, D]
+    if p.friction:
+        y.append(0.0)  # the piston starts at v exactly, as in the MD: Tp(0) = 0
+    return np.array(y)
+
+
+def state_size(p: OdeParams) -> int:
+    """Number of integration variables: 5, or 6 with the piston temperature."""
+    return 6 if p.friction else 5
 
 
 def _split_vec(p: OdeParams, q: np.ndarray):
@@ -424,8 +467,8 @@ def _thermal_vec(p: OdeParams, lnT1, lnT2):
 
 def observables(p: OdeParams, Y: np.ndarray) -> dict[str, np.ndarray]:
     """The recorded observables (float64 arrays) from integration states Y of shape (5, n)."""
-    Y = np.asarray(Y, dtype=np.float64).reshape(5, -1)
-    q, w, u1, u2, D = Y
+    Y = np.asarray(Y, dtype=np.float64).reshape(state_size(p), -1)
+    q, w, u1, u2, D = Y[:5]
     l1, l2, ll1, ll2 = _split_vec(p, q)
     X1, X2 = l1 + p.s1, l2 + p.s2
     x = np.where(q < 0, p.s1 + l1, p.Lx - p.s2 - l2)
@@ -433,8 +476,10 @@ def observables(p: OdeParams, Y: np.ndarray) -> dict[str, np.ndarray]:
     T1 = np.exp(lnT1) if p.N1 > 0 else np.zeros_like(q)
     T2 = np.exp(lnT2) if p.N2 > 0 else np.zeros_like(q)
     F1, F2 = _forces_vec(p, X1, X2, l1, l2, T1, T2)
-    v = np.zeros_like(q) if p.fixed else w * _thermal_vec(p, lnT1, lnT2)
-    return {
+    c = _thermal_vec(p, lnT1, lnT2)
+    v = np.zeros_like(q) if p.fixed else w * c
+    Tp = Y[5] * p.m * c * c if p.friction else None
+    out = {
         "piston/position": x,
         "piston/velocity": v,
         "left/temperature": T1,
@@ -442,14 +487,17 @@ def observables(p: OdeParams, Y: np.ndarray) -> dict[str, np.ndarray]:
         "left/force": F1,
         "right/force": F2,
         "energy/kinetic": p.N1 * T1 + p.N2 * T2,
-        "energy/piston": np.zeros_like(q) if p.fixed else 0.5 * p.M * v * v,
+        "energy/piston": np.zeros_like(q) if p.fixed else 0.5 * p.M * v * v + (0.0 if Tp is None else 0.5 * Tp),
         "energy/dissipated": D.copy(),
     }
+    if Tp is not None:
+        out["piston/temperature"] = Tp
+    return out
 
 
 def from_state(p: OdeParams, y) -> dict[str, float]:
     """Physical state (x, v, T1, T2, D and the observables) of one integration state."""
-    obs = observables(p, np.asarray(y, dtype=np.float64).reshape(5, 1))
+    obs = observables(p, np.asarray(y, dtype=np.float64).reshape(state_size(p), 1))
     return {
         "x": float(obs["piston/position"][0]),
         "v": float(obs["piston/velocity"][0]),
@@ -644,12 +692,13 @@ def run_ode(cfg: RunConfig, times: np.ndarray, sink, control=None, params: OdePa
     y = to_state(p, x0, v0, float(cfg.T1), float(cfg.T2))
     st0 = from_state(p, y)
     E0 = p.N1 * st0["T1"] + p.N2 * st0["T2"] + (0.0 if p.fixed else 0.5 * p.M * v0 * v0)
+    extra = [base_rtol] if p.friction else []  # Tp / T_h, an O(1) ratio starting at 0
     w_floor = 0.0 if p.fixed else math.sqrt(p.m / p.M)
     w_scale = max(w_floor, abs(y[1]))
     explicit = method in ("DOP853", "RK45")
     # per-component for the explicit methods: the log variables are controlled by their absolute
     # tolerance only; Radau, BDF and LSODA take a scalar rtol only
-    rtol_explicit = np.array([_RTOL_MIN, base_rtol, _RTOL_MIN, _RTOL_MIN, base_rtol])
+    rtol_explicit = np.array([_RTOL_MIN, base_rtol, _RTOL_MIN, _RTOL_MIN, base_rtol] + extra)
     stiff = False  # explicit method temporarily replaced by Radau (see _STIFF_HRHO)
     n_stiff = 0
     atol_D = cfg.ode.atol * max(E0, 1e-300)
@@ -677,7 +726,7 @@ def run_ode(cfg: RunConfig, times: np.ndarray, sink, control=None, params: OdePa
         return obs
 
     # the t = 0 sample
-    emit(times[:1], y.reshape(5, 1))
+    emit(times[:1], y.reshape(-1, 1))
     n_written = 1
     t = t_first
     nfev = 0
@@ -698,7 +747,7 @@ def run_ode(cfg: RunConfig, times: np.ndarray, sink, control=None, params: OdePa
             break
         j = min(i + CHUNK_SAMPLES, n)
         t_bound = float(times[j - 1])
-        atol = np.array([base_rtol, cfg.ode.atol * w_scale if w_scale > 0 else cfg.ode.atol, base_rtol, base_rtol, atol_D])
+        atol = np.array([base_rtol, cfg.ode.atol * w_scale if w_scale > 0 else cfg.ode.atol, base_rtol, base_rtol, atol_D] + extra)
         yielder.reset(CHUNK_SECONDS, t)
         use = "Radau" if stiff else method
         rtol = rtol_explicit if use in ("DOP853", "RK45") else base_rtol
@@ -865,8 +914,9 @@ def _spectral_radius(p: OdeParams, y) -> float:
     """Largest |eigenvalue| of the Jacobian of :func:`rhs` (forward differences, 5 evaluations)."""
     y = np.asarray(y, dtype=np.float64)
     f0 = np.array(rhs(0.0, y, p))
-    J = np.zeros((5, 5))
-    for k in range(4):
+    n = y.size
+    J = np.zeros((n, n))
+    for k in [k for k in range(n) if k != 4]:  # D (index 4) feeds back into nothing
         d = 1e-7 * max(1.0, abs(y[k]))
         yy = y.copy()
         yy[k] += d

@@ -192,7 +192,7 @@ def run(
             )
         if status == "completed":
             raise _AlreadyDone(out)
-        if cfg.model == "ode":
+        if cfg.model in ("ode", "langevin"):
             resume = False  # the ODE is cheap: an unfinished ODE run is simply recomputed
             wall_before = 0.0
         elif not ckpt.exists():
@@ -219,11 +219,17 @@ def run(
         obs_spec = md_engine.MD_OBSERVABLES
         prepared = None if resume else md_engine.prepare(cfg, on_compile)
         species = md_engine.species_of(cfg)
+    elif cfg.model == "langevin":
+        from piston_cli import langevin as langevin_engine
+
+        t_start = time.monotonic()
+        obs_spec = observables.LANGEVIN
+        prepared, species = None, None
     else:
         from piston_cli import ode as ode_engine
 
         t_start = time.monotonic()
-        obs_spec = ODE_OBSERVABLES
+        obs_spec = observables.ODE_FRICTION if cfg.ode.piston_friction else ODE_OBSERVABLES
         prepared, species = None, None
 
     from piston_cli.io.h5md import H5MDWriter
@@ -266,6 +272,8 @@ def run(
                 if cfg.model == "md":
                     result = md_engine.run_md(cfg, times, writer, control, ckpt, resume=resume,
                                               prepared=prepared, on_compile=on_compile)
+                elif cfg.model == "langevin":
+                    result = langevin_engine.run_langevin(cfg, times, writer, control)
                 else:
                     result = ode_engine.run_ode(cfg, times, writer, control)
             finally:

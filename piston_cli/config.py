@@ -307,6 +307,8 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
             raise ConfigError(f"P2 = {top['P2']:g} with N2 = {top['N2']}: the reservoir replaces the right gas, set N2 = 0")
         if math.isinf(top["M"]):
             raise ConfigError("P2 with M = \"inf\": a fixed piston cannot feel the reservoir; give a finite M")
+    if top["model"] == "langevin" and math.isinf(top["M"]):
+        raise ConfigError('M = "inf" with model = "langevin": the stochastic model moves the piston; give a finite M, allowed range (0, inf)')
     if math.isinf(top["M"]) and top["v0"] != 0.0:
         raise ConfigError(f"v0 = {top['v0']:g} with M = \"inf\": a fixed wall cannot move, set v0 = 0")
     # Packing: every chamber with disks must hold them at a sane area fraction.

@@ -104,3 +104,32 @@ def heat_to_piston(gamma: float, T: float, Tp: float, M: float) -> float:
     """Mean energy per unit time a gas at T gives a piston of kinetic temperature Tp (T7.8):
     (gamma / M)(T - Tp), to leading order in m/M."""
     return gamma / M * (T - Tp)
+
+
+def equilibrium_position(N1: int, N2: int, Lx: float, Ly: float, sigma: float = 1.0,
+                         closure: str = "enskog", n_grid: int = 20001):
+    """(mean, variance) of the piston position at equal temperatures, alpha = 1 (T7.9).
+
+    The weight of a position is the product of the two chambers' configurational integrals,
+    d ln P / dx = (F_1 - F_2) / T with the closure's force: F_i = N_i T / X_i for point disks
+    ("ideal": X/Lx is Beta(N1 + 1, N2 + 1)), N_i T Z(eta_i) / l_i with the disks' excluded area
+    ("enskog", Henderson's Z, accessible lengths l_i = X_i - sigma)."""
+    import numpy as np
+
+    from piston_cli.ode import henderson_Z
+
+    s = sigma if closure == "enskog" else 0.0
+    x = np.linspace(s, Lx - s, n_grid)[1:-1]
+    k = math.pi * sigma**2 / (4.0 * Ly)
+
+    def beta_force(N, X):
+        if closure == "ideal":
+            return N / X
+        return N * np.array([henderson_Z(k * N / xx) for xx in X]) / (X - s)
+
+    f = beta_force(N1, x) - beta_force(N2, Lx - x)
+    lnP = np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(x))])
+    w = np.exp(lnP - lnP.max())
+    w /= np.trapezoid(w, x)
+    mean = float(np.trapezoid(w * x, x))
+    return mean, float(np.trapezoid(w * (x - mean) ** 2, x))

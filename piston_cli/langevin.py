@@ -25,7 +25,8 @@ and a run over decades costs a few hundred steps per decade. Steps are shortened
 sample times. The loop is one numba kernel; the normals come from numpy's
 ``default_rng(seed)`` in blocks, so a seed fixes the path.
 
-Stops, as the ODE: "collapse" (l_i below ``ode.COLLAPSE_LENGTH`` L_acc, a gas energy exhausted, or,
+Stops, as the ODE (and, as the MD, a stop other than t_end and interrupted appends one last
+sample at the stop time): "collapse" (l_i below ``ode.COLLAPSE_LENGTH`` L_acc, a gas energy exhausted, or,
 for the enskog closure, a chamber at close packing: ``collapse_kind = "jammed"``),
 "wall_distance", "temperature_ratio", "t_end", "interrupted". A chamber without disks exerts no
 force; the piston bounces elastically off its wall (at ``ode.WALL_BOUNCE`` L_acc).
@@ -45,6 +46,7 @@ from piston_cli.config import ETA_CLOSE_PACKING, RunConfig
 
 __all__ = ["LangevinResult", "params_from_config", "kernel_params", "run_langevin", "henderson_Z_jit", "henderson_g_jit"]
 
+_KICK_PASSES = 3  # passes of the implicit kick: an explicit one and two corrections (second order needs one)
 NORMAL_BLOCK = 1 << 15  # normals drawn per block (2 per step)
 SAMPLES_PER_CALL = 512  # samples per kernel call, between polls of the run control
 # ode's constants, bound here as plain floats for the kernel
@@ -149,23 +151,29 @@ def _advance(S, P, times, i, out, Z, kz, i_stop):
             e1, e2 = _cool(E1, q1, 0.5 * dt), _cool(E2, q2, 0.5 * dt)
             D += (E1 - e1) + (E2 - e2)
             E1, E2 = e1, e2
-            # kick: forces, friction at Vbar (implicit midpoint) and noise at the cooled state
-            F1, g1, q1 = _gas(P, 0, X, E1)
-            F2, g2, q2 = _gas(P, 1, X2, E2)
-            T1 = E1 / N1 if N1 > 0 else 0.0
-            T2 = E2 / N2 if N2 > 0 else 0.0
-            w1 = math.sqrt(2.0 * g1 * T1 * dt) * Z[kz]
-            w2 = math.sqrt(2.0 * g2 * T2 * dt) * Z[kz + 1]
+            # kick: forces, friction and noise at the mean energies of the step, friction at Vbar
+            # (implicit midpoint, solved by fixed-point iteration: second order, symmetric), and
+            # the energy each impulse gives the piston taken from its gas (exact at every pass)
+            z1, z2 = Z[kz], Z[kz + 1]
             kz += 2
-            a = 0.5 * (g1 + g2) * dt / M
-            Vn = (V * (1.0 - a) + ((F1 - F2 - P[_FRES]) * dt + w1 + w2) / M) / (1.0 + a)
-            Vb = 0.5 * (V + Vn)
-            dP1 = F1 * dt - g1 * Vb * dt + w1
-            dP2 = -F2 * dt - g2 * Vb * dt + w2
-            if N1 > 0:
-                E1 -= Vb * dP1
-            if N2 > 0:
-                E2 -= Vb * dP2
+            Eb1, Eb2 = E1, E2
+            Vn, n1, n2 = V, E1, E2
+            for _ in range(_KICK_PASSES):
+                F1, g1, q1 = _gas(P, 0, X, Eb1)
+                F2, g2, q2 = _gas(P, 1, X2, Eb2)
+                T1 = Eb1 / N1 if N1 > 0 else 0.0
+                T2 = Eb2 / N2 if N2 > 0 else 0.0
+                w1 = math.sqrt(2.0 * g1 * T1 * dt) * z1
+                w2 = math.sqrt(2.0 * g2 * T2 * dt) * z2
+                a = 0.5 * (g1 + g2) * dt / M
+                Vn = (V * (1.0 - a) + ((F1 - F2 - P[_FRES]) * dt + w1 + w2) / M) / (1.0 + a)
+                Vb = 0.5 * (V + Vn)
+                dP1 = F1 * dt - g1 * Vb * dt + w1
+                dP2 = -F2 * dt - g2 * Vb * dt + w2
+                n1 = E1 - Vb * dP1 if N1 > 0 else E1
+                n2 = E2 - Vb * dP2 if N2 > 0 else E2
+                Eb1, Eb2 = 0.5 * (E1 + max(n1, 0.0)), 0.5 * (E2 + max(n2, 0.0))
+            E1, E2 = n1, n2
             V = Vn
             if (N1 > 0 and E1 <= 0.0) or (N2 > 0 and E2 <= 0.0):
                 status = _COLLAPSE_L if (N1 > 0 and E1 <= 0.0) else _COLLAPSE_R
@@ -320,6 +328,9 @@ def run_langevin(cfg: RunConfig, times: np.ndarray, sink, control=None) -> Lange
         if control is not None:
             control.report(float(S[0]), samples=int(i), x=float(S[1]))
     t, X, V, E1, E2, D = (float(v) for v in S)
+    if stop_reason not in ("t_end", "interrupted") and t > times[i - 1]:
+        # as the MD: one last sample at the stop time, off the grid (the state is known there)
+        sink.append(np.array([t]), observables(p, np.array(S[1:]).reshape(5, 1)))
     T1 = E1 / cfg.N1 if cfg.N1 > 0 else 0.0
     T2 = E2 / cfg.N2 if cfg.N2 > 0 else 0.0
     attrs = dict(engine="langevin", closure=p.closure, stop_reason=stop_reason, t_final=t,

@@ -60,6 +60,9 @@ class LangevinConfig:
 
     step: float = 0.05  # step = step * (the fastest current rate)^-1
     closure: str = "ideal"  # equation of state and Haff rate, as ode.closure
+    # factor on the kinetic friction gamma_i (T7.5) and so on the noise 2 gamma_i T_i: the
+    # kinetic value (1) is the short-time one; docs/accuracy.md shows the MD's is weaker
+    friction_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -160,6 +163,7 @@ _TABLES = {
     "langevin": {
         "step": ("float", False, 0.05),
         "closure": ("str", False, "ideal"),
+        "friction_scale": ("float", False, 1.0),
     },
     "md": {
         "tc": ("float", False, 1e-4),
@@ -359,6 +363,7 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
     # ---- langevin
     lg = tables["langevin"]
     _require_range("langevin.step", lg["step"], 0.0, 0.5, lo_open=True)
+    _require_range("langevin.friction_scale", lg["friction_scale"], 0.0, 100.0, lo_open=False)
     if lg["closure"] not in CLOSURES:
         raise ConfigError(f"langevin.closure = {_fmt(lg['closure'])}: must be one of {', '.join(map(repr, CLOSURES))}")
 

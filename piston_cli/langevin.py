@@ -49,6 +49,8 @@ __all__ = ["LangevinResult", "params_from_config", "kernel_params", "run_langevi
 _KICK_PASSES = 3  # passes of the implicit kick: an explicit one and two corrections (second order needs one)
 NORMAL_BLOCK = 1 << 15  # normals drawn per block (2 per step)
 SAMPLES_PER_CALL = 512  # samples per kernel call, between polls of the run control
+FLUSH_SAMPLES = 4096  # samples buffered before they go to the sink (one HDF5 append each) ...
+FLUSH_SECONDS = 1.0  # ... or after this many wall seconds, so long runs still stream
 # ode's constants, bound here as plain floats for the kernel
 _ETA_SWITCH = ode.ETA_SWITCH
 _ETA_SPAN = ETA_CLOSE_PACKING - _ETA_SWITCH
@@ -58,7 +60,7 @@ _WALL_BOUNCE = ode.WALL_BOUNCE
 # kernel status codes
 _TARGET, _NEED_NORMALS, _COLLAPSE_L, _COLLAPSE_R, _WALL_L, _WALL_R, _TRATIO, _JAM_L, _JAM_R = range(9)
 # parameter vector layout
-(_N1, _N2, _M, _m, _Lx, _s1, _s2, _k1, _k2, _C1, _C2, _FRES, _ENSKOG, _H, _WD, _TR, _LACC, _LY) = range(18)
+(_N1, _N2, _M, _m, _Lx, _s1, _s2, _k1, _k2, _C1, _C2, _FRES, _ENSKOG, _H, _WD, _TR, _LACC, _LY, _FSCALE) = range(19)
 
 
 @numba.njit(cache=True)
@@ -98,7 +100,7 @@ def _gas(P, side, X, E):
     else:
         F = N * T / X
         g = 1.0
-    gam = 2.0 * F * math.sqrt(2.0 * P[_m] / (math.pi * T))  # T7.5 (kinetics.friction_from_force)
+    gam = P[_FSCALE] * 2.0 * F * math.sqrt(2.0 * P[_m] / (math.pi * T))  # T7.5 (kinetics.friction_from_force)
     kappa = P[_C1 + side] * g * (N / (X * P[_LY])) / math.sqrt(N)  # zeta_i E_i = kappa E_i^(3/2)
     return F, gam, kappa
 
@@ -234,9 +236,9 @@ def params_from_config(cfg: RunConfig) -> ode.OdeParams:
 
 
 def kernel_params(p: ode.OdeParams, step: float, wall_distance: float | None = None,
-                  temperature_ratio: float | None = None) -> np.ndarray:
-    """The kernel's parameter vector (layout _N1 ... _LY)."""
-    P = np.zeros(18)
+                  temperature_ratio: float | None = None, friction_scale: float = 1.0) -> np.ndarray:
+    """The kernel's parameter vector (layout _N1 ... _FSCALE)."""
+    P = np.zeros(19)
     P[_N1], P[_N2], P[_M], P[_m], P[_Lx] = p.N1, p.N2, p.M, p.m, p.Lx
     P[_s1], P[_s2], P[_k1], P[_k2] = p.s1, p.s2, p.k1, p.k2
     P[_C1] = P[_C2] = p.A * p.dissipation  # zeta_i = A (1 - alpha^2) n_i g sqrt(T_i)
@@ -244,6 +246,7 @@ def kernel_params(p: ode.OdeParams, step: float, wall_distance: float | None = N
     P[_WD] = -1.0 if wall_distance is None else wall_distance
     P[_TR] = -1.0 if temperature_ratio is None else temperature_ratio
     P[_LACC], P[_LY] = p.L_acc, p.Ly
+    P[_FSCALE] = friction_scale
     return P
 
 
@@ -299,26 +302,39 @@ def run_langevin(cfg: RunConfig, times: np.ndarray, sink, control=None) -> Lange
     times = np.asarray(times, dtype=np.float64)
     if times.ndim != 1 or times.size == 0 or times[0] != 0.0 or np.any(np.diff(times) <= 0):
         raise ValueError("times must be a sorted grid of unique sample times starting at 0")
-    P = kernel_params(p, cfg.langevin.step, cfg.stop.wall_distance, cfg.stop.temperature_ratio)
+    P = kernel_params(p, cfg.langevin.step, cfg.stop.wall_distance, cfg.stop.temperature_ratio,
+                      cfg.langevin.friction_scale)
     S = np.array([0.0, cfg.x0, cfg.v0, cfg.N1 * cfg.T1, cfg.N2 * cfg.T2, 0.0])
     E0 = S[3] + S[4] + 0.5 * cfg.M * cfg.v0 ** 2
     rng = np.random.default_rng(cfg.seed)
     Z = rng.standard_normal(NORMAL_BLOCK)
     kz = 0
-    out = np.empty((5, times.size))
+    out = np.empty((5, times.size + 1))  # the last column takes a stop sample off the grid
     out[:, 0] = S[1:]
-    sink.append(times[:1], observables(p, out[:, :1]))
     i, n = 1, times.size
+    written = 0  # samples handed to the sink; they go in blocks (one HDF5 append per block)
+    last_flush = time.monotonic()
     status = _TARGET
     stop_reason, side, kind = "t_end", None, None
+    integration = 0.0
+
+    def flush(k, extra_t=None):
+        nonlocal written, last_flush
+        ts = times[written:k] if extra_t is None else np.append(times[written:k], extra_t)
+        cols = out[:, written:k] if extra_t is None else np.concatenate([out[:, written:k], S[1:].reshape(5, 1)], axis=1)
+        if ts.size:
+            sink.append(ts, observables(p, cols))
+        written, last_flush = k, time.monotonic()
+
     while i < n:
         if control is not None and control.stop_requested:
             stop_reason = "interrupted"
             break
-        i0 = i
+        w = time.monotonic()
         status, i, kz = _advance(S, P, times, i, out, Z, kz, min(n, i + SAMPLES_PER_CALL))
-        if i > i0:
-            sink.append(times[i0:i], observables(p, out[:, i0:i]))
+        integration += time.monotonic() - w
+        if i - written >= FLUSH_SAMPLES or time.monotonic() - last_flush > FLUSH_SECONDS:
+            flush(i)
         if status == _NEED_NORMALS:
             Z = rng.standard_normal(NORMAL_BLOCK)
             kz = 0
@@ -328,14 +344,14 @@ def run_langevin(cfg: RunConfig, times: np.ndarray, sink, control=None) -> Lange
         if control is not None:
             control.report(float(S[0]), samples=int(i), x=float(S[1]))
     t, X, V, E1, E2, D = (float(v) for v in S)
-    if stop_reason not in ("t_end", "interrupted") and t > times[i - 1]:
-        # as the MD: one last sample at the stop time, off the grid (the state is known there)
-        sink.append(np.array([t]), observables(p, np.array(S[1:]).reshape(5, 1)))
+    # as the MD: a stop other than t_end appends one last sample at the stop time, off the grid
+    stop_sample = stop_reason not in ("t_end", "interrupted") and t > times[i - 1]
+    flush(i, t if stop_sample else None)
     T1 = E1 / cfg.N1 if cfg.N1 > 0 else 0.0
     T2 = E2 / cfg.N2 if cfg.N2 > 0 else 0.0
     attrs = dict(engine="langevin", closure=p.closure, stop_reason=stop_reason, t_final=t,
                  initial_energy=float(E0), final_x=X, final_v=V, final_T1=T1, final_T2=T2,
-                 final_dissipated=D)
+                 final_dissipated=D, integration_seconds=integration)
     collapse_time = None
     if stop_reason == "collapse":
         collapse_time = t

@@ -157,6 +157,7 @@ def test_config_errors():
                     (dict(langevin=dict(step=0.7)), "langevin.step = 0.7"),
                     (dict(langevin=dict(closure="hard")), "langevin.closure = 'hard': must be one of"),
                     (dict(langevin=dict(stepp=0.1)), "unknown key 'langevin.stepp'"),
+                    (dict(langevin=dict(friction_scale=-1.0)), "langevin.friction_scale = -1.0: outside the allowed range [0, 100]"),
                     (dict(M="inf"), 'M = "inf" with model = "langevin"')]:
         with pytest.raises(config.ConfigError, match=None) as e:
             _cfg(**kw)

@@ -1,0 +1,160 @@
+"""Validation of model = "langevin" against MD ensembles of the same scenes (issue 22, items 4-5).
+
+Usage (the sweeps are the ordinary CLI; this script only reads them):
+
+    granpiston sweep configs/fig2b.toml --seeds 256 -o runs/v/md_fig2b --workers 1
+    granpiston sweep configs/fig2b.toml --set model="langevin" --seeds 256 -o runs/v/lg_fig2b --workers 1
+    granpiston run configs/fig1.toml --set alpha=1.0 --set t_end=2e6 --set "record.snapshots=[]" \\
+        --set record.dt=20.0 -o runs/v/md_eq.h5
+    python benchmarks/langevin_validation.py --md runs/v/md_fig2b --model runs/v/lg_fig2b \\
+        [--model DIR ...] --md-eq runs/v/md_eq.h5
+
+It prints, in markdown:
+* fig. 2b: P(left | collapse) with its 95 % Wilson interval, the collapse-time median and
+  quartiles (chamber shorter than 3 sigma, the scene's stop criterion) of each ensemble, their
+  ratio to the MD's, and the piston temperature M <V^2> / T_gas at t = 1e2, 1e3, 1e4 (ensemble
+  means over the runs still going at t; T_gas = (N1 T1 + N2 T2) / (N1 + N2));
+* the cost: median wall seconds per run and per realization of the simulation itself;
+* alpha = 1 (fig. 1 box): var X and M <V^2> / T of the long MD run (samples after t = 3e5, once
+  heat has crossed the piston), of langevin ensembles of both closures and of T7.9.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from piston_cli import config, kinetics, langevin
+from piston_cli.io.h5md import read_run
+from piston_cli.stats import sweep_stats
+
+TIMES = (1e2, 1e3, 1e4)
+EQ_FROM = 3e5
+
+
+def _runs(d: Path) -> list[dict]:
+    doc = json.loads((d / "index.json").read_text())
+    return [r for r in doc["runs"] if r.get("status") == "completed"]
+
+
+def piston_temperature(d: Path) -> tuple[list[float], list[int]]:
+    """M <V^2> / <T_gas> at TIMES over the runs still going (sample at or before t)."""
+    num = {t: [] for t in TIMES}
+    den = {t: [] for t in TIMES}
+    for r in _runs(d):
+        run = read_run(d / r["file"])
+        cfg = config.from_dict(__import__("tomllib").loads(run.config_toml))
+        t = run.time
+        for tt in TIMES:
+            if t[-1] < tt:
+                continue
+            i = int(np.searchsorted(t, tt, side="right") - 1)
+            v = run.obs["piston/velocity"][i]
+            Tg = (cfg.N1 * run.obs["left/temperature"][i] + cfg.N2 * run.obs["right/temperature"][i]) / (cfg.N1 + cfg.N2)
+            num[tt].append(cfg.M * v * v)
+            den[tt].append(Tg)
+    return [float(np.mean(num[t]) / np.mean(den[t])) for t in TIMES], [len(num[t]) for t in TIMES]
+
+
+def fig2b_table(md: Path, models: list[Path]) -> str:
+    rows = []
+    ref = None
+    for d in [md] + models:
+        s = sweep_stats(d, wall_distance=3.0)["points"][0]
+        ct = s["collapse_time"]
+        tp, n = piston_temperature(d)
+        runs = _runs(d)
+        wall = float(np.median([r["wall_seconds"] for r in runs]))
+        cfg = json.loads((d / "index.json").read_text()).get("overrides", [])
+        if ref is None:
+            ref = (ct, tp)
+        ratio = [ct[k] / ref[0][k] for k in ("q1", "median", "q3")]
+        rows.append(f"| {d.name} {' '.join(cfg)} | {s['completed']} | {s['collapsed_fraction']:.3f} | "
+                    f"{s['left_fraction']:.3f} [{s['left_ci95'][0]:.3f}, {s['left_ci95'][1]:.3f}] | "
+                    f"{ct['median']:.3g} [{ct['q1']:.3g}, {ct['q3']:.3g}] | "
+                    f"{ratio[1]:.2f} [{ratio[0]:.2f}, {ratio[2]:.2f}] | "
+                    + " / ".join(f"{x:.2f}" for x in tp) + f" | {wall:.3g} |")
+    head = ("| ensemble | runs | collapsed | P(left) [95 %] | collapse t med [q1, q3] | / MD med [q1, q3] | "
+            "M<V^2>/T_gas at 1e2 / 1e3 / 1e4 | wall/run [s] |\n|---|---|---|---|---|---|---|---|")
+    return head + "\n" + "\n".join(rows)
+
+
+def equilibrium_table(md_eq: Path | None, seeds: int, t_end: float) -> str:
+    rows = []
+    for closure in ("ideal", "enskog"):
+        _, v = kinetics.equilibrium_position(100, 100, 100.0, 50.0, 1.0, closure)
+        rows.append(f"| T7.9 ({closure}) | {v:.3f} | 1 | - |")
+    if md_eq is not None:
+        run = read_run(md_eq)
+        keep = run.time >= EQ_FROM
+        x = run.obs["piston/position"][keep]
+        v = run.obs["piston/velocity"][keep]
+        T = 0.5 * (run.obs["left/temperature"][keep] + run.obs["right/temperature"][keep])
+        blocks = np.array_split(x, 8)
+        err = np.std([np.var(b) for b in blocks]) / math.sqrt(8)
+        rows.append(f"| MD, one run to t = {run.time[-1]:.3g} | {np.var(x):.3f} ± {err:.2f} | "
+                    f"{2000.0 * np.mean(v * v) / np.mean(T):.3f} | {run.attrs.get('wall_seconds', float('nan')):.3g} |")
+    for closure in ("ideal", "enskog"):
+        xs, vs, Ts = [], [], []
+        w0 = time.monotonic()
+        for seed in range(seeds):
+            cfg = config.from_dict(dict(model="langevin", N1=100, N2=100, alpha=1.0, M=2000.0, Lx=100.0, Ly=50.0,
+                                        T1=1.0, T2=1.0, t_end=t_end, seed=seed,
+                                        record=dict(dt=2000.0, per_decade=1), langevin=dict(closure=closure)))
+            sink = _Sink()
+            from piston_cli.sampling import sample_times
+
+            t = sample_times(cfg.record, cfg.t_end, 0.0)
+            langevin.run_langevin(cfg, t, sink)
+            tt, o = sink.series()
+            keep = tt >= EQ_FROM
+            xs.append(o["piston/position"][keep])
+            vs.append(o["piston/velocity"][keep])
+            Ts.append(o["left/temperature"][keep])
+        wall = time.monotonic() - w0
+        blocks = [np.var(np.concatenate(xs[i::8])) for i in range(8)]
+        x, v, T = np.concatenate(xs), np.concatenate(vs), np.concatenate(Ts)
+        rows.append(f"| langevin {closure}, {seeds} paths to t = {t_end:.3g} | {np.var(x):.3f} ± "
+                    f"{np.std(blocks) / math.sqrt(8):.2f} | {2000.0 * np.mean(v * v) / np.mean(T):.3f} | {wall / seeds:.3g} |")
+    return ("| source | var X [sigma^2] | M<V^2>/T | wall/run [s] |\n|---|---|---|---|\n" + "\n".join(rows))
+
+
+class _Sink:
+    def __init__(self):
+        self.t, self.o = [], {}
+
+    def append(self, t, obs):
+        self.t.append(np.asarray(t))
+        for k, v in obs.items():
+            self.o.setdefault(k, []).append(np.asarray(v))
+
+    def set_attrs(self, **a):
+        pass
+
+    def series(self):
+        return np.concatenate(self.t), {k: np.concatenate(v) for k, v in self.o.items()}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--md", type=Path, help="MD sweep directory of configs/fig2b.toml")
+    ap.add_argument("--model", type=Path, action="append", default=[], help="langevin sweep directory (repeatable)")
+    ap.add_argument("--md-eq", type=Path, help="long MD run at alpha = 1 in the fig. 1 box")
+    ap.add_argument("--eq-seeds", type=int, default=64)
+    ap.add_argument("--eq-t-end", type=float, default=1.5e6)
+    a = ap.parse_args()
+    if a.md is not None:
+        print("### fig. 2b (alpha = 0.85), collapse = chamber shorter than 3 sigma\n")
+        print(fig2b_table(a.md, a.model))
+        print()
+    print("### alpha = 1, fig. 1 box: equilibrium of the piston\n")
+    print(equilibrium_table(a.md_eq, a.eq_seeds, a.eq_t_end))
+
+
+if __name__ == "__main__":
+    main()

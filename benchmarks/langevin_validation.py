@@ -61,6 +61,33 @@ def piston_temperature(d: Path) -> tuple[list[float], list[int]]:
     return [float(np.mean(num[t]) / np.mean(den[t])) for t in TIMES], [len(num[t]) for t in TIMES]
 
 
+def mean_curve(files: list[Path], folded: bool, grid: np.ndarray) -> np.ndarray:
+    """Mean over runs of f(t) on the grid (sample at or before t; a stopped run holds its last
+    value): f = |X - Lx/2| (folded, symmetric scenes) or X."""
+    acc = np.zeros_like(grid)
+    for f in files:
+        run = read_run(f)
+        x = run.obs["piston/position"]
+        Lx = config.from_dict(__import__("tomllib").loads(run.config_toml)).Lx
+        v = np.abs(x - Lx / 2) if folded else x
+        i = np.clip(np.searchsorted(run.time, grid, side="right") - 1, 0, len(x) - 1)
+        acc += v[i]
+    return acc / len(files)
+
+
+def trajectory_table(md: Path, others: list[Path], folded: bool, t_end: float) -> str:
+    """E_traj = rms over a log grid (141 times from 1 to t_end) of F_method - F_MD (docs/accuracy.md)."""
+    grid = np.logspace(0, math.log10(t_end), 141)
+    files = lambda d: [d / r["file"] for r in _runs(d)] if d.is_dir() else [d]
+    ref = mean_curve(files(md), folded, grid)
+    rows = []
+    for d in others:
+        F = mean_curve(files(d), folded, grid)
+        rows.append(f"| {d.name} | {len(files(d))} | {math.sqrt(np.mean((F - ref) ** 2)):.3g} |")
+    return (f"reference: {len(files(md))} MD runs of {md.name}\n\n| method | runs | E_traj [sigma] |\n|---|---|---|\n"
+            + "\n".join(rows))
+
+
 def fig2b_table(md: Path, models: list[Path]) -> str:
     rows = []
     ref = None
@@ -145,6 +172,11 @@ def main() -> None:
     ap.add_argument("--md", type=Path, help="MD sweep directory of configs/fig2b.toml")
     ap.add_argument("--model", type=Path, action="append", default=[], help="langevin sweep directory (repeatable)")
     ap.add_argument("--md-eq", type=Path, help="long MD run at alpha = 1 in the fig. 1 box")
+    ap.add_argument("--traj", nargs="+", type=Path, metavar="MD OTHER",
+                    help="E_traj of sweep directories or run files against the MD sweep given first")
+    ap.add_argument("--folded", action="store_true", help="E_traj of |X - Lx/2| (symmetric scenes)")
+    ap.add_argument("--t-end", type=float, default=1e6)
+    ap.add_argument("--no-eq", action="store_true", help="skip the alpha = 1 table")
     ap.add_argument("--eq-seeds", type=int, default=64)
     ap.add_argument("--eq-t-end", type=float, default=1.5e6)
     a = ap.parse_args()
@@ -152,8 +184,12 @@ def main() -> None:
         print("### fig. 2b (alpha = 0.85), collapse = chamber shorter than 3 sigma\n")
         print(fig2b_table(a.md, a.model))
         print()
-    print("### alpha = 1, fig. 1 box: equilibrium of the piston\n")
-    print(equilibrium_table(a.md_eq, a.eq_seeds, a.eq_t_end))
+    if a.traj:
+        print(trajectory_table(a.traj[0], a.traj[1:], a.folded, a.t_end))
+        print()
+    if not a.no_eq:
+        print("### alpha = 1, fig. 1 box: equilibrium of the piston\n")
+        print(equilibrium_table(a.md_eq, a.eq_seeds, a.eq_t_end))
 
 
 if __name__ == "__main__":

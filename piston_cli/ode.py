@@ -40,6 +40,10 @@ right, F_2 pushes left), Z_i the compressibility factor and zeta_i the Haff cool
   reaches the wall of an empty chamber (N_i = 0, no reservoir stopping it), it bounces
   elastically (v -> -v, at l_i = ``WALL_BOUNCE`` L_acc; the time error is ~ 1e-10 Lx / |v|).
 * M = inf: the piston stays at x0 (v = 0), the chambers only cool. alpha = 1: no dissipation.
+* ``ode.piston_friction`` (docs/theory.md 8): the friction gamma_i of each gas (T7.5, contact
+  density from F_i) brakes the piston, heats gas i by gamma_i v^2, and the piston's kinetic
+  temperature Tp exchanges the heat (gamma_i/M)(T_i - Tp) with each gas; a sixth variable
+  y[5] = Tp / T_h. Energy: kinetic + M v^2/2 + Tp/2 + dissipated = initial energy.
 
 Integration variables and tolerances
 -------------------------------------

@@ -195,3 +195,34 @@ def test_cli_run_sweep_stats_compare_plot(tmp_path):
     r = cli.invoke(main, ["plot", str(out), "-o", str(tmp_path / "q.png")], catch_exceptions=False)
     assert r.exit_code == 0, r.output
     assert (tmp_path / "q.png").stat().st_size > 0
+
+
+class _Null:
+    def append(self, t, obs):
+        self.x_last = obs["piston/position"][-1]
+        self.t_last = t[-1]
+
+    def set_attrs(self, **a):
+        pass
+
+
+@pytest.mark.timeout(600)
+def test_fig2b_ensemble_side_and_documented_collapse_times():
+    """configs/fig2b.toml, 128 realizations in-process: P(left) with its 95 % interval contains
+    0.5, and the median collapse time (3 sigma from a wall) stays at the value docs/accuracy.md
+    reports for the kinetic coefficients (6.35e4 from 256 runs; MD 3.83e4), within the noise."""
+    from piston_cli.stats import wilson_interval
+
+    cfg0 = config.load_config("configs/fig2b.toml", ['model="langevin"'])
+    times = sample_times(cfg0.record, cfg0.t_end, 0.0)
+    side, tc = [], []
+    for seed in range(128):
+        s = _Null()
+        r = langevin.run_langevin(cfg0.replace(seed=1000 + seed), times, s)
+        if r.stop_reason == "wall_distance":
+            side.append(s.x_last < cfg0.Lx / 2)
+            tc.append(r.t_final)
+    lo, hi = wilson_interval(sum(side), len(side))
+    assert lo < 0.5 < hi
+    assert len(tc) > 100
+    assert 4.5e4 < np.median(tc) < 9e4

@@ -26,7 +26,7 @@ from piston_cli.hard_disks import ETA_CLOSE_PACKING  # noqa: F401 (re-exported)
 # hexagonal close packing is pi / (2 sqrt 3) = 0.9069.
 MAX_INITIAL_AREA_FRACTION = 0.75
 
-MODELS = ("md", "ode")
+MODELS = ("md", "ode", "langevin")
 CLOSURES = ("ideal", "enskog")
 #: md.engine: the fast jitted engine (md/kernel.py) or the plain reference one (md/reference.py)
 MD_ENGINES = ("fast", "reference")
@@ -53,6 +53,19 @@ class OdeConfig:
     method: str = "DOP853"
     rtol: float = 1e-10
     atol: float = 1e-12  # absolute tolerance, relative to the initial scale of each variable
+    # the piston's friction and kinetic temperature with its heat exchange (docs/theory.md 8)
+    piston_friction: bool = False
+
+
+@dataclass(frozen=True)
+class LangevinConfig:
+    """Options of the stochastic model (docs/theory.md 9)."""
+
+    step: float = 0.05  # step = step * (the fastest current rate)^-1
+    closure: str = "ideal"  # equation of state and Haff rate, as ode.closure
+    # factor on the kinetic friction gamma_i (T7.5) and so on the noise 2 gamma_i T_i: the
+    # kinetic value (1) is the short-time one; docs/accuracy.md shows the MD's is weaker
+    friction_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -98,6 +111,7 @@ class RunConfig:
     seed: int = 0
     record: RecordConfig = field(default_factory=RecordConfig)
     ode: OdeConfig = field(default_factory=OdeConfig)
+    langevin: LangevinConfig = field(default_factory=LangevinConfig)
     md: MdConfig = field(default_factory=MdConfig)
     stop: StopConfig = field(default_factory=StopConfig)
 
@@ -149,6 +163,12 @@ _TABLES = {
         "method": ("str", False, "DOP853"),
         "rtol": ("float", False, 1e-10),
         "atol": ("float", False, 1e-12),
+        "piston_friction": ("bool", False, False),
+    },
+    "langevin": {
+        "step": ("float", False, 0.05),
+        "closure": ("str", False, "ideal"),
+        "friction_scale": ("float", False, 1.0),
     },
     "md": {
         "tc": ("float", False, 1e-4),
@@ -297,6 +317,8 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
             raise ConfigError(f"P2 = {top['P2']:g} with N2 = {top['N2']}: the reservoir replaces the right gas, set N2 = 0")
         if math.isinf(top["M"]):
             raise ConfigError("P2 with M = \"inf\": a fixed piston cannot feel the reservoir; give a finite M")
+    if top["model"] == "langevin" and math.isinf(top["M"]):
+        raise ConfigError('M = "inf" with model = "langevin": the stochastic model moves the piston; give a finite M, allowed range (0, inf)')
     if math.isinf(top["M"]) and top["v0"] != 0.0:
         raise ConfigError(f"v0 = {top['v0']:g} with M = \"inf\": a fixed wall cannot move, set v0 = 0")
     # Packing: every chamber with disks must hold them at a sane area fraction.
@@ -351,6 +373,13 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
     _require_range("ode.rtol", ode["rtol"], 1e-14, 0.1, lo_open=False)
     _require_range("ode.atol", ode["atol"], 0.0, 1.0, lo_open=True)
 
+    # ---- langevin
+    lg = tables["langevin"]
+    _require_range("langevin.step", lg["step"], 0.0, 0.5, lo_open=True)
+    _require_range("langevin.friction_scale", lg["friction_scale"], 0.0, 100.0, lo_open=False)
+    if lg["closure"] not in CLOSURES:
+        raise ConfigError(f"langevin.closure = {_fmt(lg['closure'])}: must be one of {', '.join(map(repr, CLOSURES))}")
+
     # ---- md
     md = tables["md"]
     if not 0.0 <= md["tc"] < top["t_end"]:
@@ -375,6 +404,7 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
         **top,
         record=RecordConfig(**rec),
         ode=OdeConfig(**ode),
+        langevin=LangevinConfig(**lg),
         md=MdConfig(**md),
         stop=StopConfig(**st),
     )
@@ -465,6 +495,12 @@ def to_dict(cfg: RunConfig) -> dict[str, Any]:
                 del out[f.name]["engine"]
         elif value is not None:
             out[f.name] = value
+    # Keys added with the langevin model are left out at their defaults, so that the text (and
+    # the hash naming the run) of every configuration without them stays what it was.
+    if not cfg.ode.piston_friction:
+        out["ode"].pop("piston_friction", None)
+    if cfg.model != "langevin" and cfg.langevin == LangevinConfig():
+        out.pop("langevin", None)
     return out
 
 

@@ -1,5 +1,5 @@
 # granpiston: two commands do everything on a fresh machine with Python >= 3.11 and pip.
-#   make run    create .venv if needed, install, run the main job (configs/fig1.toml)
+#   make run    create .venv if needed, install, run the main job (the fig1 scene)
 #   make test   install the test dependencies and run the whole test suite
 PYTHON ?= python3
 VENV   ?= .venv
@@ -9,7 +9,7 @@ OUT    ?= runs
 .PHONY: run test install bench clean help
 
 help:
-	@echo "make run    - install into $(VENV) and run configs/fig1.toml -> $(OUT)/fig1.h5"
+	@echo "make run    - install into $(VENV) and run the fig1 scene -> $(OUT)/fig1.h5"
 	@echo "make test   - install test extras and run the test suite"
 	@echo "make bench  - run the benchmarks (prints their figures)"
 
@@ -29,7 +29,7 @@ install: $(VENV)/.installed
 
 run: $(VENV)/.installed
 	@mkdir -p $(OUT)
-	$(BIN)/granpiston run configs/fig1.toml -o $(OUT)/fig1.h5 --overwrite
+	$(BIN)/granpiston run fig1 -o $(OUT)/fig1.h5 --overwrite
 
 # pytest exits 5 when it collected no test: that is a failure here, never a silent pass.
 test: $(VENV)/.installed-test

@@ -58,11 +58,11 @@ NOSNAP = "record.snapshots=[]"
 
 # scene: config, MD overrides, pool size (full, quick), observable, time statistic
 SCENES = {
-    "sym99": dict(title="symmetric, alpha = 0.99 (fig. 1)", config="configs/fig1.toml",
+    "sym99": dict(title="symmetric, alpha = 0.99 (fig. 1)", config="piston_cli/scenes/fig1.toml",
                   over=[NOSNAP], pool=(128, 16), fold=True, tstat="onset", wall=None, ode=[V_KICK]),
-    "sym85": dict(title="symmetric, alpha = 0.85 (fig. 2b)", config="configs/fig2b.toml",
+    "sym85": dict(title="symmetric, alpha = 0.85 (fig. 2b)", config="piston_cli/scenes/fig2b.toml",
                   over=[], pool=(256, 32), fold=True, tstat="collapse", wall=3.0, ode=[V_KICK]),
-    "fig5": dict(title="asymmetric N1 = 50, N2 = 20, alpha = 0.95 (fig. 5)", config="configs/fig5.toml",
+    "fig5": dict(title="asymmetric N1 = 50, N2 = 20, alpha = 0.95 (fig. 5)", config="piston_cli/scenes/fig5.toml",
                  over=[NOSNAP], pool=(128, 16), fold=False, tstat="collapse", wall=None, ode=[]),
 }
 KS = (1, 4, 16, 64)
@@ -247,7 +247,7 @@ def fig4(ctx, quick):
     n = 4 if quick else 16
     print(f"\n== fig. 4: reservoir P2 against a large chamber of gas, {n} runs each", flush=True)
     out = {}
-    for key, cfgp in (("P2", "configs/fig4b_p2.toml"), ("gas", "configs/fig4b_gas.toml")):
+    for key, cfgp in (("P2", "piston_cli/scenes/fig4b_p2.toml"), ("gas", "piston_cli/scenes/fig4b_gas.toml")):
         runs = ctx.sweep(f"fig4_{key}", cfgp, n)
         grid = np.linspace(0, 2e4, 401)
         X = np.array([np.interp(grid, r["data"].time, r["data"].obs["piston/position"]) for r in runs])
@@ -285,7 +285,7 @@ def tc_effect(ctx, quick):
     over = ["alpha=0.85", NOSNAP, "t_end=2e5", "stop.max_events=1500000", "md.stall_events=200000"]
     print(f"\n== TC time md.tc in {{{', '.join(TC_VALUES)}}}: fig. 1 scene at alpha = 0.85, {n} seeds each, "
           f"run past the collapse to t = 2e5 or 1.5e6 events", flush=True)
-    runs = ctx.sweep("tc", "configs/fig1.toml", n, over, vary=[f"md.tc={','.join(TC_VALUES)}"])
+    runs = ctx.sweep("tc", "piston_cli/scenes/fig1.toml", n, over, vary=[f"md.tc={','.join(TC_VALUES)}"])
     rows, res = [], {}
     for v in TC_VALUES:
         rs = [r for r in runs if float(r["index"]["params"]["md.tc"]) == float(v)]
@@ -319,7 +319,7 @@ def tc_effect(ctx, quick):
 def recording(ctx, quick):
     n = 1 if quick else 3
     print(f"\n== recording density: fig. 1 scene (alpha = 0.99, t = 1e7), {n} seed(s) per setting", flush=True)
-    runs = ctx.sweep("record", "configs/fig1.toml", n, [],
+    runs = ctx.sweep("record", "piston_cli/scenes/fig1.toml", n, [],
                      vary=["record.per_decade=10,100,1000", "record.snapshots=[],[0.0,1.0e6,1.0e7]"])
     rows, res = [], {}
     for pd in (10, 100, 1000):
@@ -412,9 +412,9 @@ def write_doc(path, scenes, f4, tc, rec, meta):
       f"`{meta['data']}` and only recomputes the tables). The figure is "
       "[figures/accuracy.png](figures/accuracy.png).\n")
     a("## Definitions\n")
-    a("- **Scenes.** `sym99`: configs/fig1.toml (N1 = N2 = 100, alpha = 0.99, M = 2000, 100 x 50, t = 1e7, no "
-      "snapshots); `sym85`: configs/fig2b.toml (the same at alpha = 0.85, stopped when the piston is 3 sigma "
-      "from a wall); `fig5`: configs/fig5.toml (N1 = 50, N2 = 20, alpha = 0.95, t = 1e7, no snapshots).")
+    a("- **Scenes.** `sym99`: the fig1 scene (N1 = N2 = 100, alpha = 0.99, M = 2000, 100 x 50, t = 1e7, no "
+      "snapshots); `sym85`: the fig2b scene (the same at alpha = 0.85, stopped when the piston is 3 sigma "
+      "from a wall); `fig5`: the fig5 scene (N1 = 50, N2 = 20, alpha = 0.95, t = 1e7, no snapshots).")
     a("- **Reference.** A pool of N MD realizations per scene, `granpiston sweep --seeds N` (realization k is "
       "the k-th child of `SeedSequence(seed)`): " + ", ".join(f"{i['name']} N = {i['N']}" for i in scenes) + ".")
     a(f"- **Observable.** f(t) on a log grid of {G} times from 1 to t_end: for the symmetric scenes the "
@@ -454,7 +454,7 @@ def write_doc(path, scenes, f4, tc, rec, meta):
         a("```\n")
     a("![error against cost](figures/accuracy.png)\n")
     a("## Fig. 4: constant-pressure reservoir P2 against a large chamber of gas\n")
-    a("configs/fig4b_p2.toml (N2 = 0, constant force P2 Ly on the piston) and configs/fig4b_gas.toml "
+    a("the fig4b_p2 scene (N2 = 0, constant force P2 Ly on the piston) and the fig4b_gas scene "
       "(Lx = 500, N2 = 56 at T2 = 16: the same initial pressure), the same seeds; collapse = area fraction "
       "0.5 on the left.\n")
     a("```")

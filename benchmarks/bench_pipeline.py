@@ -35,7 +35,7 @@ def bench_ode(tmp: Path) -> None:
     print("ODE model (one run, in-process, wall):")
     for name, extra in (("fig1", ["v0=0.02236"]), ("fig5", [])):
         for closure in ("ideal", "enskog"):
-            cfg = load_config(ROOT / "configs" / f"{name}.toml", ["model=\"ode\"", f"ode.closure=\"{closure}\"", *extra])
+            cfg = load_config(ROOT / "piston_cli" / "scenes" / f"{name}.toml", ["model=\"ode\"", f"ode.closure=\"{closure}\"", *extra])
             best = min(_wall(lambda: run(cfg, tmp / f"{name}-{closure}.h5", overwrite=True, quiet=True)) for _ in range(3))
             print(f"  {name:5s} {closure:7s} {best * 1e3:8.1f} ms (best of 3, includes writing the file)")
 
@@ -56,10 +56,10 @@ def bench_figures(tmp: Path) -> None:
 
 def bench_sweep(tmp: Path, workers: int) -> None:
     d = tmp / "sweep"
-    w = timed([*GRANPISTON, "sweep", "configs/fig2b.toml", "--seeds", "200", "-o", str(d), "--workers", str(workers)],
+    w = timed([*GRANPISTON, "sweep", "fig2b", "--seeds", "200", "-o", str(d), "--workers", str(workers)],
               stderr=subprocess.DEVNULL)
     print(f"sweep of 200 alpha = 0.85 realizations, {workers} local workers: {w:.1f} s wall ({200 / w:.0f} runs/s, incl. start-up)")
-    w = timed([*GRANPISTON, "sweep", "configs/fig2b.toml", "--seeds", "200", "-o", str(d), "--workers", str(workers)],
+    w = timed([*GRANPISTON, "sweep", "fig2b", "--seeds", "200", "-o", str(d), "--workers", str(workers)],
               stderr=subprocess.DEVNULL)
     print(f"the same sweep again (nothing to run):          {w:.1f} s wall")
 
@@ -68,7 +68,7 @@ def bench_cache(tmp: Path) -> None:
     code = (
         "from piston_cli.config import load_config; from piston_cli.runner import run;"
         "from piston_cli.md import kernel as K;"
-        f"cfg = load_config({str(ROOT / 'configs' / 'fig1.toml')!r}, ['t_end=100.0', 'record.snapshots=[]']);"
+        f"cfg = load_config({str(ROOT / 'piston_cli' / 'scenes' / 'fig1.toml')!r}, ['t_end=100.0', 'record.snapshots=[]']);"
         f"run(cfg, __import__('pathlib').Path({str(tmp / 'cache.h5')!r}), overwrite=True, quiet=True);"
         "disp = [v for v in vars(K).values() if hasattr(v, 'stats') and hasattr(v, 'signatures')];"
         "print(sum(len(d.stats.cache_hits) for d in disp), sum(len(d.stats.cache_misses) for d in disp))"

@@ -55,12 +55,14 @@ def _load(config: str, overrides, model: str | None = None):
     overrides = list(overrides)
     if model is not None:
         overrides.append(f'model="{model}"')
-    return load_config(config, overrides)
+    return load_config(config, overrides)  # a file or a scene name (piston_cli.scenes.resolve)
 
 
 @main.command()
-@click.argument("config", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", type=click.Path(), help="Output H5MD file [default: CONFIG name with .h5, in the working directory].")
+@click.argument("configs", nargs=-1, required=True, metavar="CONFIG...")
+@click.option("-o", "--output", type=click.Path(),
+              help="Output H5MD file; with several CONFIGs a directory (created if missing) for their <name>.h5 "
+                   "[default: <name>.h5 in the working directory, <name> the CONFIG's file or scene name].")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help=SET_HELP)
 @click.option("--model", type=click.Choice(["md", "ode"]), help="Shortcut for --set model=...")
 @click.option("--from", "from_run", type=click.Path(dir_okay=False), metavar="RUN.h5", help="Start the ODE from the state (x, v, T1, T2) of a recorded run ...")
@@ -70,41 +72,133 @@ def _load(config: str, overrides, model: str | None = None):
 @click.option("--checkpoint-every", type=click.FloatRange(min=0.1), default=60.0, show_default=True, metavar="SECONDS", help="Wall time between MD checkpoints.")
 @click.option("--flush-every", type=click.FloatRange(min=0.0), default=30.0, show_default=True, metavar="SECONDS", help="Wall time between flushes of the output file.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
-def run(config, output, overrides, model, from_run, at, overwrite, resume, checkpoint_every, flush_every, quiet):
-    """Run CONFIG (MD or ODE) and stream the results to an H5MD file."""
+def run(configs, output, overrides, model, from_run, at, overwrite, resume, checkpoint_every, flush_every, quiet):
+    """Run each CONFIG (a TOML file or a scene name, see 'granpiston scenes'; MD or ODE) and
+    stream its results to an H5MD file.
+
+    Several CONFIGs run one after the other in this process (the start-up is paid once); a
+    failing one is reported and the others still run; the exit code is non-zero if any failed.
+    """
     from piston_cli import runner
 
     if (from_run is None) != (at is None):
         raise click.UsageError("--from and --at go together")
     if from_run is not None and model == "md":
         raise click.UsageError("--from starts the ODE model; it cannot be used with --model md")
+    if from_run is not None and len(configs) > 1:
+        raise click.UsageError("--from takes one CONFIG")
+    opts = dict(overrides=overrides, model=model, from_run=from_run, at=at, overwrite=overwrite,
+                resume=resume, checkpoint_every=checkpoint_every, flush_every=flush_every, quiet=quiet)
+    if len(configs) == 1:
+        out = Path(output) if output else runner.default_output(configs[0])
+        summary = _run_one(configs[0], out, **opts)
+        if not quiet:
+            click.echo(summary.text())
+        return
+    _run_batch(configs, output, opts)
+
+
+def _run_one(config, out: Path, *, overrides, model, from_run, at, overwrite, resume,
+             checkpoint_every, flush_every, quiet):
+    """One configuration into ``out``; raises the GranpistonError of a failure."""
+    from piston_cli import runner
+    from piston_cli.errors import OutputError
+
     cfg = _load(config, overrides, model)
     extra = None
     if from_run is not None:
         from piston_cli.handoff import ode_from_run
 
         cfg, extra = ode_from_run(cfg, from_run, at)
-    out = Path(output) if output else runner.default_output(config)
     if out.exists():
-        from piston_cli.errors import OutputError
+        from piston_cli.scenes import resolve
 
-        if out.resolve() == Path(config).resolve():
+        if out.resolve() == resolve(config).resolve():
             raise OutputError(f"{out}: is the configuration file itself; give another output with -o")
         if from_run is not None and out.resolve() == Path(from_run).resolve():
             raise OutputError(f"{out}: is the run given to --from; give another output with -o")
-    summary = runner.run(
+    return runner.run(
         cfg, out, overwrite=overwrite, resume=resume, quiet=quiet,
         checkpoint_every=checkpoint_every, flush_seconds=flush_every, extra_attrs=extra,
     )
-    if not quiet:
-        click.echo(summary.text())
+
+
+def _run_batch(configs, output, opts) -> None:
+    """Several configurations in this process, each into its own <name>.h5 (in -o DIR if given).
+    A failure is reported in one line and the next configuration runs; an interrupt (Ctrl-C,
+    SIGTERM) ends the batch. Exit code: 0 if every run completed, else the first failure's."""
+    from piston_cli import runner
+    from piston_cli.errors import OutputError, RunInterrupted
+
+    if output is not None:
+        out_dir = Path(output)
+        if out_dir.exists() and not out_dir.is_dir():
+            raise OutputError(f"{out_dir}: with several CONFIGs, -o names a directory, and this is a file")
+        out_dir.mkdir(parents=True, exist_ok=True)
+    else:
+        out_dir = Path(".")
+    outs = [out_dir / runner.default_output(c) for c in configs]
+    seen: dict[Path, str] = {}
+    for c, o in zip(configs, outs):  # before any run: two configurations must not share a file
+        if o in seen:
+            raise OutputError(f"{c} and {seen[o]} would both write {o}; run them with different -o")
+        seen[o] = c
+    failed: list[tuple[str, int]] = []
+    for i, (config, out) in enumerate(zip(configs, outs)):
+        try:
+            summary = _run_one(config, out, **opts)
+        except RunInterrupted as exc:
+            left = len(configs) - i - 1
+            exc.args = (f"{config}: {exc}" + (f"; {left} configuration(s) not started" if left else ""),)
+            raise
+        except GranpistonError as exc:
+            if exc.exit_code == 0:  # e.g. --resume of a run already completed: not a failure
+                click.echo(f"granpiston: {exc}", err=True)
+                continue
+            click.echo(f"granpiston: error: {_named(config, exc)}", err=True)
+            failed.append((config, exc.exit_code))
+            continue
+        except Exception as exc:  # noqa: BLE001 (one broken run must not cost the others)
+            click.echo(f"granpiston: error: {config}: {type(exc).__name__}: {exc}", err=True)
+            failed.append((config, 1))
+            continue
+        if not opts["quiet"]:
+            click.echo(summary.text())
+    n = len(configs)
+    if failed:
+        err = GranpistonError(f"{len(failed)} of {n} configurations failed ({', '.join(c for c, _ in failed)}); "
+                              f"the other {n - len(failed)} completed")
+        err.exit_code = failed[0][1]
+        raise err
+    if not opts["quiet"]:
+        click.echo(f"run: all {n} configurations completed")
+
+
+def _named(config: str, exc: Exception) -> str:
+    """The error's message, prefixed with the configuration unless it already starts with it."""
+    msg = str(exc)
+    return msg if msg.startswith(str(config)) else f"{config}: {msg}"
+
+
+@main.command()
+@click.argument("name", required=False)
+def scenes(name):
+    """List the packaged scenes, one line each, or print scene NAME's TOML (a copy to edit:
+    granpiston scenes fig1 > my.toml). A scene name works wherever a CONFIG is taken."""
+    from piston_cli import scenes as sc
+
+    if name is not None:
+        click.echo(sc.path(name).read_text(encoding="utf-8"), nl=False)
+        return
+    for n in sc.names():
+        click.echo(f"{n:<16} {sc.describe(n)}")
 
 
 @main.command()
 @click.argument("config", type=click.Path(dir_okay=False))
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help=SET_HELP)
 def validate(config, overrides):
-    """Check CONFIG and print the resolved configuration (TOML)."""
+    """Check CONFIG (a file or a scene name) and print the resolved configuration (TOML)."""
     from piston_cli.config import to_toml
 
     cfg = _load(config, overrides)
@@ -116,7 +210,8 @@ def validate(config, overrides):
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help=SET_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
 def theory(config, overrides, as_json):
-    """Print the closed-form theory for CONFIG: gamma, Gamma, t0, roots, eq. 9 collapse."""
+    """Print the closed-form theory for CONFIG (a file or a scene name): gamma, Gamma, t0,
+    roots, eq. 9 collapse."""
     from piston_cli import theory as th
 
     cfg = _load(config, overrides)

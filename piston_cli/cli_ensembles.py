@@ -28,7 +28,7 @@ SET_HELP = "Override a key of CONFIG for every run, e.g. --set alpha=0.95 (repea
               metavar="SECONDS", help="Wall time between MD checkpoints of each run.")
 @click.option("--dry-run", is_flag=True, help="Print the planned runs (hash, parameters, seed) and exit.")
 def sweep(config, vary, seeds, out_dir, workers, scheduler, overrides, checkpoint_every, dry_run):
-    """Run CONFIG over the product of --vary values times K seeds, into DIR.
+    """Run CONFIG (a file or a scene name) over the product of --vary values times K seeds, into DIR.
 
     Idempotent and resumable: completed runs are skipped (by the status in their files), an
     interrupted MD run resumes from its checkpoint. Ctrl-C stops cleanly; rerun to continue.
@@ -39,7 +39,9 @@ def sweep(config, vary, seeds, out_dir, workers, scheduler, overrides, checkpoin
 
     if workers is not None and scheduler:
         raise click.UsageError("--workers and --scheduler exclude each other (the cluster has its own workers)")
-    plan = sw.plan_sweep(config, vary, seeds, overrides)
+    from piston_cli.scenes import resolve
+
+    plan = sw.plan_sweep(resolve(config), vary, seeds, overrides)  # CONFIG: a file or a scene name
     if dry_run:
         for spec in plan.runs:
             params = " ".join(f"{k}={v}" for k, v in spec.point_raw.items())

@@ -405,8 +405,10 @@ def apply_overrides(data: dict[str, Any], overrides: list[str] | tuple[str, ...]
 
 
 def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> RunConfig:
-    """Read, override and validate a run configuration file."""
-    path = Path(path)
+    """Read, override and validate a run configuration file (or packaged scene, by name)."""
+    from piston_cli.scenes import resolve
+
+    path = resolve(path)
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:

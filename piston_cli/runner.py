@@ -36,7 +36,7 @@ COMPLETED_REASONS = {"t_end", "collapse", "wall_distance", "temperature_ratio", 
 
 
 def default_output(config_path: str | Path) -> Path:
-    """configs/fig1.toml -> ./fig1.h5 (in the working directory)."""
+    """my/fig1.toml, or the scene name fig1 -> ./fig1.h5 (in the working directory)."""
     return Path(Path(config_path).stem + ".h5")
 
 

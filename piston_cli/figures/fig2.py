@@ -3,7 +3,7 @@
 Left column: the fig. 1 run (alpha = 0.99, the same file as fig. 1) with the three instants of
 fig. 1 as black dots; inset: the early random motion of the piston, t <= 1e4 on linear axes
 (where the t = 0 dot can be drawn). Right column: alpha = 0.85 (fig2b scene), the run ending at
-the collapse (``[stop] wall_distance`` of configs/fig2b.toml). There Gamma = 1.21: the complex
+the collapse (``[stop] wall_distance`` of the fig2b scene). There Gamma = 1.21: the complex
 roots still exist (Gamma < Gamma_c = 2.65) but Im mu2 = 0.77 gives a period of 8 in ln s, longer
 than the whole run, so no oscillation is visible, as in the paper.
 """

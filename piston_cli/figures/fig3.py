@@ -1,4 +1,4 @@
-"""Fig. 3: the linear theory against MD for the fig. 1 parameter set (fig3 scene: configs/fig1.toml
+"""Fig. 3: the linear theory against MD for the fig. 1 parameter set (fig3 scene: scenes/fig1.toml
 with its own seed 1, no snapshots; ``seeds = K`` runs seeds 1..K).
 
 Left: x versus ln t. Gamma is fitted from the spacing of the late maxima in ln s

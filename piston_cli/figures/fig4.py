@@ -1,13 +1,13 @@
 """Fig. 4: collapse against a constant pressure.
 
 Left (macroscopic model, eqs. 2-3 with chamber 2 replaced by a constant force F = P2 Ly):
-configs/fig4a.toml starts from eq. 9's initial data (theory.collapse_initial_data), and the ODE
+scenes/fig4a.toml starts from eq. 9's initial data (theory.collapse_initial_data), and the ODE
 (solid) lies on the exact parabola of eq. 9 (theory.collapse_solution, dashed) up to the collapse at
-t_c; configs/fig4a_mismatch.toml starts at rest (v0 = 0) and oscillates about it with a frequency
+t_c; scenes/fig4a_mismatch.toml starts at rest (v0 = 0) and oscillates about it with a frequency
 that diverges at the collapse, omega = sqrt(2/Gamma_1 - 4)/(t_c - t) ~ x^(-1/2) (inset: the last
 stretch before the collapse).
-Right (MD): the fig. 1 left chamber against a large right chamber of gas (configs/fig4b_gas.toml)
-and against the P2 reservoir at the same initial pressure (configs/fig4b_p2.toml, N2 = 0): the
+Right (MD): the fig. 1 left chamber against a large right chamber of gas (scenes/fig4b_gas.toml)
+and against the P2 reservoir at the same initial pressure (scenes/fig4b_p2.toml, N2 = 0): the
 collapse comes in finite time, with oscillations of increasing frequency; both runs stop at the
 end of the collapse (``[stop] wall_distance``).
 """

@@ -1,6 +1,6 @@
 """Fig. 5: the asymmetric start N1 = 50, N2 = 20, T1 = T2 = 1 (P1(0) > P2(0)), alpha = 0.95.
 
-MD (solid, configs/fig5.toml) against the macroscopic model from the same initial state (the same
+MD (solid, scenes/fig5.toml) against the macroscopic model from the same initial state (the same
 file with model = "ode"; dotted: closure "ideal" = eqs. 1-3; dash-dotted: closure "enskog", the
 finite-density corrections the paper says improve the agreement). The piston first moves right,
 towards the low-pressure chamber, reverses (marked: the maximum excursion, analysis.collapse.reversal) and then collapses the dense,

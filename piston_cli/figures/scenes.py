@@ -1,7 +1,8 @@
 """The data directory of the figures: every run a figure needs, named by its configuration hash.
 
-A *scene* is a configuration file of ``configs/`` plus ``--set`` overrides (e.g. the seed); the run
-of a resolved configuration ``cfg`` lives in ``DATA/<name>-<config_hash(cfg)>.h5``.
+A *scene* is a packaged configuration file (:mod:`piston_cli.scenes`) plus ``--set`` overrides
+(e.g. the seed); the run of a resolved configuration ``cfg`` lives in
+``DATA/<name>-<config_hash(cfg)>.h5``.
 :func:`ensure_run` reuses that file when it exists and is marked completed, resumes it when it was
 interrupted with a checkpoint, and otherwise (absent, failed, running when killed) runs it; each
 decision is reported through the ``log`` callable ("reuse ...", "run ...", "rerun ...",
@@ -19,11 +20,10 @@ import time
 from pathlib import Path
 from typing import Callable, Iterable, Mapping
 
-from piston_cli.errors import ConfigError
+from piston_cli import scenes as packaged
 from piston_cli.config import (RunConfig, apply_overrides, config_hash, from_dict,
                                parse_toml_text)
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
 
 # name -> (config file, scene overrides). Seeds of MD scenes are set by the figure modules.
 SCENES: dict[str, tuple[str, tuple[str, ...]]] = {
@@ -63,10 +63,7 @@ def _as_list(overrides) -> list[str]:
 def scene_config(name: str, extra: Iterable[str] = (), overrides=None) -> RunConfig:
     """Resolved configuration of a scene: config file, scene overrides, ``extra``, ``overrides``."""
     fname, own = SCENES[name]
-    path = CONFIG_DIR / fname
-    if not path.is_file():
-        raise ConfigError(f"scene config {path} not found: the figures need the configs/ of a granpiston checkout "
-                          "(install with 'pip install -e .' from the repository)")
+    path = packaged.path(Path(fname).stem)  # package data: found from any directory, installed or not
     data = parse_toml_text(path.read_text(encoding="utf-8"), str(path))
     data = apply_overrides(data, list(own) + list(extra) + _as_list(overrides))
     rec = data.get("record", {})

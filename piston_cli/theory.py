@@ -23,7 +23,9 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
+
+# scipy.optimize (brentq) is imported in the two root finders that use it: ~0.3 s of import that
+# the closed forms (gamma, Gamma, t0, eq. 9) do not need.
 
 __all__ = [
     "A_const",
@@ -157,6 +159,8 @@ def cubic_roots(Gamma: float) -> tuple[complex, complex, complex]:
 
     def p(mu):
         return 2.0 * G * mu**3 + 2.0 * (1.0 - G) * mu - 1.0
+
+    from scipy.optimize import brentq
 
     mu1 = brentq(p, 0.0, 1.0, xtol=1e-300, rtol=1e-15, maxiter=500)
     for _ in range(2):  # Newton polish (p' > 0 at the positive root)
@@ -438,6 +442,8 @@ def gamma_from_spacing(delta_ln_s: float) -> float:
             raise ValueError(f"delta_ln_s = {delta}: no Gamma found")
     if f(hi) >= 0.0:  # Im mu2(Gamma_c) is ~1e-8 from rounding: step just past the threshold
         hi = gc * (1.0 + 1e-9)
+    from scipy.optimize import brentq
+
     return brentq(f, lo, hi, xtol=1e-300, rtol=1e-15, maxiter=500)
 
 

@@ -1,0 +1,30 @@
+"""The event-driven engine: state, collision rules, numba kernels, orchestration.
+
+Importing the package loads numba's implementation registries once, without numba's BLAS probe:
+at its first compile or cache load numba imports numba.np.arraymath, which imports scipy.linalg
+(~0.25 s of CPU, a sixth of a small MD run's start-up; docs/startup.md) only to learn whether
+np.dot and its kin may call BLAS. No kernel here calls them, and the registries load in numba's
+own order (the refresh its first compile does), so cached and compiled kernels are the same.
+"""
+
+import sys
+import threading
+
+
+def _load_registries_without_blas_probe() -> None:
+    key = "scipy.linalg.cython_blas"
+    # scipy.linalg loaded already: the probe is free. Another thread could be importing
+    # scipy.linalg meanwhile (a dask worker's threads): leave numba to it.
+    if "scipy.linalg" in sys.modules or "numba.np.arraymath" in sys.modules or threading.active_count() > 1:
+        return
+    from numba.core.registry import cpu_target
+
+    sys.modules[key] = None  # `import scipy.linalg.cython_blas` fails at once: numba records no BLAS
+    try:
+        cpu_target.target_context.refresh()
+    finally:
+        if key in sys.modules and sys.modules[key] is None:
+            del sys.modules[key]  # a later import of scipy.linalg works as usual
+
+
+_load_registries_without_blas_probe()

@@ -1,5 +1,5 @@
 """`python -m piston_cli` is the same as the `granpiston` command."""
 
-from piston_cli.cli import main
+from piston_cli.cli import entry
 
-main()
+entry()

@@ -309,5 +309,37 @@ from piston_cli.cli_ensembles import stats, sweep  # noqa: E402
 main.add_command(sweep)
 main.add_command(stats)
 
+
+def entry() -> None:
+    """The `granpiston` executable and `python -m piston_cli`: :func:`main`, then the process
+    ends without the interpreter's teardown of numba's and llvmlite's objects, ~0.25 s of CPU
+    after a small MD run (docs/startup.md). The atexit handlers still run and the standard
+    streams are flushed; every output file is closed by then (the runner closes its writer).
+    With other threads alive the exit is the usual one (they are waited for)."""
+    import threading
+
+    try:
+        main()
+        code = 0
+    except SystemExit as exc:  # click ends every invocation with one
+        code = exc.code
+    if threading.active_count() > 1:
+        sys.exit(code)
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):  # sys.exit("message") prints it and means 1
+        print(code, file=sys.stderr)
+        code = 1
+    import atexit
+    import os
+
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (granpiston ... | head): nothing to flush
+            pass
+    os._exit(code)
+
 if __name__ == "__main__":  # pragma: no cover
-    main()
+    entry()

@@ -160,3 +160,20 @@ def test_md_run_imports_no_ode_and_no_plotting(tmp_path):
     unwanted = {m for m in mods if m.split(".")[0] == "matplotlib"
                 or m in ("piston_cli.ode", "piston_cli.theory", "scipy.integrate", "scipy.optimize")}
     assert not unwanted, sorted(unwanted)
+
+
+def test_the_executable_keeps_exit_codes_and_output(tmp_path):
+    """`python -m piston_cli` ends through cli.entry (os._exit after the atexit handlers and a
+    flush): the output through a pipe is whole and the exit codes are the commands'."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    cmd = [sys.executable, "-m", "piston_cli"]
+    out = subprocess.run([*cmd, "scenes"], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert out.returncode == 0 and len(out.stdout.splitlines()) == len(list((ROOT / "piston_cli" / "scenes").glob("*.toml")))
+    (tmp_path / "ode.toml").write_text(ODE)
+    (tmp_path / "bad.toml").write_text("model = \"ode\"\nN1 = [\n")
+    out = subprocess.run([*cmd, "run", "ode.toml", "bad.toml"], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert out.returncode == 2, out.stderr
+    assert out.stdout.startswith("ODE run completed") and "malformed TOML" in out.stderr
+    assert final(tmp_path / "ode.h5")[0] == "completed"
+    out = subprocess.run([*cmd, "--version"], capture_output=True, text=True, env=env)
+    assert out.returncode == 0 and "granpiston" in out.stdout

@@ -34,8 +34,8 @@ if "PYTHONPATH" not in os.environ:  # else the tree given there (e.g. an older c
     sys.path.insert(0, str(ROOT))
 
 SCENES = {
-    "ode": (ROOT / "configs" / "ode_fig1.toml", ["t_end=1e3"]),
-    "md": (ROOT / "configs" / "fig1.toml",
+    "ode": ("ode_fig1", ["t_end=1e3"]),
+    "md": ("fig1",
            ["N1=30", "N2=30", "Lx=30.0", "Ly=15.0", "M=50.0", "alpha=0.9", "t_end=2000.0",
             "record.snapshots=[]", "record.per_decade=20"]),
 }

@@ -2,9 +2,9 @@
 
 Usage (the sweeps are the ordinary CLI; this script only reads them):
 
-    granpiston sweep configs/fig2b.toml --seeds 256 -o runs/v/md_fig2b --workers 1
-    granpiston sweep configs/fig2b.toml --set model="langevin" --seeds 256 -o runs/v/lg_fig2b --workers 1
-    granpiston run configs/fig1.toml --set alpha=1.0 --set t_end=2e6 --set "record.snapshots=[]" \\
+    granpiston sweep fig2b --seeds 256 -o runs/v/md_fig2b --workers 1
+    granpiston sweep fig2b --set model="langevin" --seeds 256 -o runs/v/lg_fig2b --workers 1
+    granpiston run fig1 --set alpha=1.0 --set t_end=2e6 --set "record.snapshots=[]" \\
         --set record.dt=20.0 -o runs/v/md_eq.h5
     python benchmarks/langevin_validation.py --md runs/v/md_fig2b --model runs/v/lg_fig2b \\
         [--model DIR ...] --md-eq runs/v/md_eq.h5
@@ -169,7 +169,7 @@ class _Sink:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--md", type=Path, help="MD sweep directory of configs/fig2b.toml")
+    ap.add_argument("--md", type=Path, help="MD sweep directory of the fig2b scene")
     ap.add_argument("--model", type=Path, action="append", default=[], help="langevin sweep directory (repeatable)")
     ap.add_argument("--md-eq", type=Path, help="long MD run at alpha = 1 in the fig. 1 box")
     ap.add_argument("--traj", nargs="+", type=Path, metavar="MD OTHER",

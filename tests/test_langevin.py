@@ -168,7 +168,7 @@ def test_config_errors():
 def test_cli_run_sweep_stats_compare_plot(tmp_path):
     """The langevin runs go through run, sweep, stats, compare and plot unchanged."""
     cfgp = tmp_path / "scene.toml"
-    cfgp.write_text(open("configs/fig2b.toml").read() if False else (
+    cfgp.write_text((
         'model = "md"\nN1 = 100\nN2 = 100\nalpha = 0.85\nM = 2000.0\nLx = 100.0\nLy = 50.0\nT1 = 1.0\nT2 = 1.0\n'
         't_end = 1.0e6\nseed = 1\n[record]\nper_decade = 100\nt_min = 1.0\n[stop]\nwall_distance = 3.0\n'))
     cli = CliRunner()
@@ -208,12 +208,12 @@ class _Null:
 
 @pytest.mark.timeout(600)
 def test_fig2b_ensemble_side_and_documented_collapse_times():
-    """configs/fig2b.toml, 128 realizations in-process: P(left) with its 95 % interval contains
+    """The fig2b scene, 128 realizations in-process: P(left) with its 95 % interval contains
     0.5, and the median collapse time (3 sigma from a wall) stays at the value docs/accuracy.md
     reports for the kinetic coefficients (6.35e4 from 256 runs; MD 3.83e4), within the noise."""
     from piston_cli.stats import wilson_interval
 
-    cfg0 = config.load_config("configs/fig2b.toml", ['model="langevin"'])
+    cfg0 = config.load_config("fig2b", ['model="langevin"'])
     times = sample_times(cfg0.record, cfg0.t_end, 0.0)
     side, tc = [], []
     for seed in range(128):

@@ -120,7 +120,9 @@ def plan_sweep(config_path: str | Path, vary: Sequence[str] | Mapping[str, list[
     single run starts, with the point named in the message."""
     if seeds < 1:
         raise ConfigError(f"--seeds {seeds}: must be at least 1")
-    path = Path(config_path)
+    from piston_cli import scenes
+
+    path = scenes.resolve(config_path)  # a file, or a packaged scene by name
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:

@@ -10,6 +10,9 @@ import math
 
 #: Hexagonal close packing of disks, pi / (2 sqrt 3) = 0.9069.
 ETA_CLOSE_PACKING = math.pi / (2.0 * math.sqrt(3.0))
+#: Above this the closures' area fraction is regularised (it saturates at close packing).
+ETA_SWITCH = 0.8
+_ETA_SPAN = ETA_CLOSE_PACKING - ETA_SWITCH
 
 
 def area_fraction(n: float, sigma: float = 1.0) -> float:
@@ -30,3 +33,21 @@ def compressibility(eta: float) -> float:
 def collision_frequency(n: float, T: float, sigma: float = 1.0, m: float = 1.0) -> float:
     """Enskog collision frequency per disk, nu = 2 n sigma g(eta) sqrt(pi T / m)."""
     return 2.0 * n * sigma * contact_value(area_fraction(n, sigma)) * math.sqrt(math.pi * T / m)
+
+
+def eta_regularized(eta: float) -> float:
+    """eta up to ETA_SWITCH, then a C^1 continuation that saturates at close packing (the
+    macroscopic closures' area fraction, docs/theory.md section 2)."""
+    if eta <= ETA_SWITCH:
+        return eta
+    return ETA_CLOSE_PACKING - _ETA_SPAN * math.exp(-(eta - ETA_SWITCH) / _ETA_SPAN)
+
+
+def henderson_g(eta: float) -> float:
+    """Henderson's contact value at the regularised area fraction (the closures' g)."""
+    return contact_value(eta_regularized(eta))
+
+
+def henderson_Z(eta: float) -> float:
+    """Henderson's equation of state at the regularised area fraction (the closures' Z)."""
+    return compressibility(eta_regularized(eta))

@@ -95,7 +95,7 @@ def noise_strength(gamma: float, T: float, m: float = 1.0, M: float = math.inf) 
 
 def contact_density(n: float, eta: float) -> float:
     """Density of hard disks at contact with a flat hard wall, n Z(eta) (T7.7, Henderson's Z)."""
-    from piston_cli.ode import henderson_Z
+    from piston_cli.hard_disks import henderson_Z
 
     return n * henderson_Z(eta)
 
@@ -116,7 +116,7 @@ def equilibrium_position(N1: int, N2: int, Lx: float, Ly: float, sigma: float = 
     ("enskog", Henderson's Z, accessible lengths l_i = X_i - sigma)."""
     import numpy as np
 
-    from piston_cli.ode import henderson_Z
+    from piston_cli.hard_disks import henderson_Z
 
     s = sigma if closure == "enskog" else 0.0
     x = np.linspace(s, Lx - s, n_grid)[1:-1]

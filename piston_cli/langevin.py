@@ -62,22 +62,21 @@ _TARGET, _NEED_NORMALS, _COLLAPSE_L, _COLLAPSE_R, _WALL_L, _WALL_R, _TRATIO, _JA
 (_N1, _N2, _M, _m, _Lx, _s1, _s2, _k1, _k2, _C1, _C2, _FRES, _ENSKOG, _H, _WD, _TR, _LACC, _LY, _FSCALE) = range(19)
 
 
-# the closures' formulas compiled for the kernel from their one definition (hard_disks.py and
-# ode.eta_regularized), not written again
-_eta_reg = numba.njit(cache=True)(ode.eta_regularized)
+# the closures' formulas compiled for the kernel from their one definition (hard_disks.py)
+_eta_reg = numba.njit(cache=True)(hard_disks.eta_regularized)
 _compressibility = numba.njit(cache=True)(hard_disks.compressibility)
 _contact_value = numba.njit(cache=True)(hard_disks.contact_value)
 
 
 @numba.njit(cache=True)
 def henderson_Z_jit(eta):
-    """ode.henderson_Z, compiled."""
+    """hard_disks.henderson_Z, compiled."""
     return _compressibility(_eta_reg(eta))
 
 
 @numba.njit(cache=True)
 def henderson_g_jit(eta):
-    """ode.henderson_g, compiled."""
+    """hard_disks.henderson_g, compiled."""
     return _contact_value(_eta_reg(eta))
 
 

@@ -133,9 +133,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from piston_cli import hard_disks, theory
+from piston_cli import theory
 from piston_cli.config import RunConfig
-from piston_cli.hard_disks import ETA_CLOSE_PACKING
+from piston_cli.hard_disks import (_ETA_SPAN, ETA_CLOSE_PACKING, ETA_SWITCH,  # noqa: F401 (re-exported)
+                                   eta_regularized, henderson_g, henderson_Z)
 from piston_cli.result import RunResult
 from piston_cli.kinetics import friction_from_force
 
@@ -159,7 +160,6 @@ __all__ = [
 ]
 
 ETA_RANGE = 0.6  # the fluid formulas are good to 1-2 % up to here (docs/theory.md section 2)
-ETA_SWITCH = 0.8  # above this the area fraction is regularised (saturates at eta_cp)
 COLLAPSE_LENGTH = 1e-14  # l_i / L_acc at which a chamber counts as collapsed
 COLLAPSE_ENERGY = 1e-250  # E_i / E_i(0) at which a chamber counts as collapsed (underflow guard)
 WALL_BOUNCE = 1e-10  # l_i / L_acc at which the piston bounces off the wall of an empty chamber
@@ -244,26 +244,6 @@ def params_from_config(cfg: RunConfig) -> OdeParams:
 
 # --------------------------------------------------------------------------------------------
 # Closures (pure functions of the physical state)
-
-_ETA_SPAN = ETA_CLOSE_PACKING - ETA_SWITCH
-
-
-def eta_regularized(eta: float) -> float:
-    """eta up to ETA_SWITCH, then a C^1 continuation that saturates at close packing."""
-    if eta <= ETA_SWITCH:
-        return eta
-    return ETA_CLOSE_PACKING - _ETA_SPAN * math.exp(-(eta - ETA_SWITCH) / _ETA_SPAN)
-
-
-def henderson_g(eta: float) -> float:
-    """Henderson's contact value g(eta) = (1 - 7 eta/16)/(1 - eta)^2 (at the regularised eta)."""
-    return hard_disks.contact_value(eta_regularized(eta))
-
-
-def henderson_Z(eta: float) -> float:
-    """Henderson's equation of state Z(eta) = (1 + eta^2/8)/(1 - eta)^2 (at the regularised eta)."""
-    return hard_disks.compressibility(eta_regularized(eta))
-
 
 def closure_ideal(p: OdeParams, X1, X2, l1, l2, T1, T2):
     """Eqs. 1-3: returns (F1, F2, Z1, Z2, zeta1, zeta2); F2 includes the reservoir force."""

@@ -1,7 +1,7 @@
 """Regenerate the paper's figures: ``make_figures("1".."5" | "all", data_dir, out_dir, ...)``.
 
 Each figure module (piston_cli/figures/figN.py) runs the scenes it needs through
-:func:`piston_cli.figures.scenes.ensure_run` (reused when ``DATA/<name>-<config_hash>.h5`` is a
+:func:`piston_cli.scene_runs.ensure_run` (reused when ``DATA/<name>-<config_hash>.h5`` is a
 completed run, logged either way) and writes ``figN.pdf`` and ``figN.png`` with provenance metadata.
 """
 

@@ -7,7 +7,8 @@ import json
 
 import pytest
 
-from piston_cli.figures import common, scenes
+from piston_cli import scene_runs as scenes
+from piston_cli.figures import common
 
 # Tiny scenes: short horizon and few disks in every scene config (also changes every hash).
 TINY = {"t_end": 2.0e3, "N1": 20}

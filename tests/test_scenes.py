@@ -29,7 +29,7 @@ def invoke(cwd, *args):
 
 
 def test_every_figure_scene_is_packaged():
-    from piston_cli.figures.scenes import SCENES
+    from piston_cli.scene_runs import SCENES
 
     files = {p.stem for p in (ROOT / "piston_cli" / "scenes").glob("*.toml")}
     assert set(scenes.names()) == files and {"fig1", "ode_fig1"} <= files

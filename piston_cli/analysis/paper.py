@@ -24,7 +24,7 @@ def _stats(values):
 
 def figure3(data_dir, seeds: int = 8, log=print, overrides=None) -> dict:
     from piston_cli.analysis.compare import run_info
-    from piston_cli.figures.scenes import ensure_scene
+    from piston_cli.scene_runs import ensure_scene
     from piston_cli.io.h5md import read_run
 
     rows = []
@@ -48,7 +48,7 @@ def figure3(data_dir, seeds: int = 8, log=print, overrides=None) -> dict:
 
 def figure5(data_dir, seeds: int = 1, log=print, overrides=None) -> dict:
     from piston_cli.analysis.collapse import first_collapse, reversal
-    from piston_cli.figures.scenes import ensure_scene
+    from piston_cli.scene_runs import ensure_scene
     from piston_cli.io.h5md import read_run
 
     out = []

@@ -30,7 +30,8 @@ import numpy as np
 
 from piston_cli import theory as th
 from piston_cli.config import config_hash
-from piston_cli.figures import common, scenes
+from piston_cli import scene_runs as scenes
+from piston_cli.figures import common
 
 T_STAR = 1e5  # ~70 t0: the seed-1 piston is still within 2 sigma of the middle; its drift has begun
 

@@ -20,7 +20,8 @@ import numpy as np
 
 from piston_cli import theory as th
 from piston_cli.config import config_hash
-from piston_cli.figures import common, scenes
+from piston_cli import scene_runs as scenes
+from piston_cli.figures import common
 
 TIME_LABEL = r"time $t$ [$\sigma\sqrt{m/k_BT_0}$]"
 

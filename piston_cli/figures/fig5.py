@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from piston_cli.config import config_hash
-from piston_cli.figures import common, scenes
+from piston_cli import scene_runs as scenes
+from piston_cli.figures import common
 
 
 def make(data_dir, out_dir, seeds: int = 1, log=print, overrides=None) -> list[Path]:

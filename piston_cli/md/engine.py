@@ -42,13 +42,14 @@ from pathlib import Path
 import numpy as np
 
 from piston_cli import config as _config
-from piston_cli import hard_disks, observables
+from piston_cli import observables
 from piston_cli.config import RunConfig
 from piston_cli.errors import ConfigError
 from piston_cli.md import kernel as K
 from piston_cli.md import precompile
 from piston_cli.md import queue as event_queue
 from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint
+from piston_cli.md.limits import REPORT_SECONDS, STALL_RATE_FACTOR, STALL_REL, stall_window  # noqa: F401
 from piston_cli.md.state import MdState, initial_state, species  # noqa: F401 (re-exported)
 from piston_cli.result import RunResult
 from piston_cli.sampling import snapshot_times
@@ -67,31 +68,6 @@ _FLOAT_COLS = {
 }
 _INT_COLS = {"events": K.OI_EVENTS, "collisions": K.OI_COLL, "tc_collisions": K.OI_TC}
 
-#: stall: simulated time advanced by less than this times max(1, t) over md.stall_events events
-STALL_REL = 1e-9
-#: stall: the event rate per disk exceeds this many times the initial collision frequency
-STALL_RATE_FACTOR = 1e3
-
-
-def stall_window(cfg: RunConfig) -> float:
-    """Shortest time md.stall_events events may take before the run counts as stalled.
-
-    A cooling gas only slows down: its collision frequency per disk never exceeds the initial
-    Enskog value nu0 = 2 n sigma g(eta) sqrt(pi T / m) (2D hard disks, Henderson's g) of its
-    densest, hottest chamber by much. A packing squeezed by the piston (a jam against the P2
-    reservoir, an inelastic collapse held off by the TC model) has an event rate that grows
-    without bound as it cools. So md.stall_events events in less time than
-    stall_events / (N * STALL_RATE_FACTOR * nu0) are a stall: the run ends cleanly, says so.
-    """
-    nu0 = 0.0
-    for N, T, length in ((cfg.N1, cfg.T1, cfg.x0), (cfg.N2, cfg.T2, cfg.Lx - cfg.x0)):
-        if N > 0:
-            n = N / (length * cfg.Ly)
-            nu0 = max(nu0, hard_disks.collision_frequency(n, T, cfg.sigma, cfg.m))
-    N = cfg.N1 + cfg.N2
-    if N == 0 or nu0 == 0.0:
-        return 0.0
-    return cfg.md.stall_events / (N * STALL_RATE_FACTOR * nu0)
 
 
 #: with the default md.sync_events the sync interval is at least this many events per disk: a
@@ -138,8 +114,6 @@ CELL_CAP_MIN = 1 << 18
 BLOCK_SECONDS = 0.15
 #: samples buffered in one kernel call
 BUFFER_SAMPLES = 4096
-#: progress reports at most this often (wall seconds)
-REPORT_SECONDS = 0.25
 _STATUS_REASON = {
     K.ST_END: "t_end",
     K.ST_WALL_DISTANCE: "wall_distance",

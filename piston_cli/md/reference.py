@@ -33,9 +33,10 @@ import numpy as np
 
 from piston_cli import config as _config
 from piston_cli.errors import ConfigError
-from piston_cli.md import rules
+from piston_cli.md import limits, rules
 from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint
 from piston_cli.md.state import MdState, initial_state
+from piston_cli.result import RunResult
 
 INF = math.inf
 # the rules' pure-Python bodies (the jitted dispatchers cost ~10 us a call from Python): the
@@ -334,8 +335,6 @@ def run_reference(cfg, times, writer, control, checkpoint_path: Path, resume: bo
     """engine.run_md for ``md.engine = "reference"``: the same samples, snapshots, stops and
     attributes. Its checkpoint holds only the configuration: a resumed run starts over (it is
     deterministic, so it writes the same file)."""
-    from piston_cli.md import engine as E
-
     wall0 = time.monotonic()
     header = {"config": _config.to_toml(cfg), "finished": False, "stop_reason": ""}
     if resume:
@@ -349,7 +348,7 @@ def run_reference(cfg, times, writer, control, checkpoint_path: Path, resume: bo
     times = np.asarray(times, float)
     snaps = np.asarray(cfg.record.snapshots, float)
     k_sample = k_snap = 0
-    stall_n0, stall_t0, stall_dt = 0, eng.t, E.stall_window(cfg)
+    stall_n0, stall_t0, stall_dt = 0, eng.t, limits.stall_window(cfg)
     reason, t_stop, last_report = None, eng.t, 0.0
     while reason is None:
         te = eng.next_time()
@@ -380,11 +379,11 @@ def run_reference(cfg, times, writer, control, checkpoint_path: Path, resume: bo
                 eng.n["events"] % TRATIO_CHECK_EVENTS == 0):
             reason = eng.stop_check(t)
         if reason is None and eng.n["events"] - stall_n0 >= cfg.md.stall_events:
-            if t - stall_t0 <= max(E.STALL_REL * max(1.0, abs(t)), stall_dt):
+            if t - stall_t0 <= max(limits.STALL_REL * max(1.0, abs(t)), stall_dt):
                 reason = "stall"
             stall_n0, stall_t0 = eng.n["events"], t
         now = time.monotonic()
-        if now - last_report >= E.REPORT_SECONDS:
+        if now - last_report >= limits.REPORT_SECONDS:
             rec.drain(writer)
             control.report(t, events=eng.n["events"], collisions=eng.n["collisions"])
             last_report = now
@@ -407,7 +406,6 @@ def run_reference(cfg, times, writer, control, checkpoint_path: Path, resume: bo
 
 
 def _result(eng, reason, wall0, n_samples, n_frames, writer):
-    from piston_cli.md.engine import MdResult
 
     n = eng.n
     writer.set_attrs(
@@ -419,7 +417,7 @@ def _result(eng, reason, wall0, n_samples, n_frames, writer):
     writer.flush()
     X, V = eng.piston_at(eng.t)
     T1, T2 = eng.temperatures()
-    return MdResult(stop_reason=reason, t_final=eng.t, events=n["events"],
+    return RunResult(stop_reason=reason, t_final=eng.t, events=n["events"],
                     collisions=n["collisions"], tc_collisions=n["tc"],
                     piston_collisions=n["piston"], wall_collisions=n["wall"],
                     wall_seconds=time.monotonic() - wall0, X=float(X), V=float(V), T1=T1, T2=T2,

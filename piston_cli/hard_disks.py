@@ -15,6 +15,13 @@ ETA_SWITCH = 0.8
 _ETA_SPAN = ETA_CLOSE_PACKING - ETA_SWITCH
 
 
+def haff_constant(sigma: float = 1.0, m: float = 1.0) -> float:
+    """Haff-law constant A = sqrt(pi) sigma sqrt(k_B / m) of 2D disks (the paper, text before
+    eq. 1): the cooling rate of the paper's eq. 2 is gamma_i = A (1 - alpha^2) N_i / Ly.
+    Units: length / sqrt(mass), with k_B = 1."""
+    return math.sqrt(math.pi) * sigma * math.sqrt(1.0 / m)
+
+
 def area_fraction(n: float, sigma: float = 1.0) -> float:
     """eta = n pi sigma^2 / 4 for a number density n (disks per sigma^2)."""
     return n * math.pi * sigma * sigma / 4.0

@@ -133,7 +133,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from piston_cli import theory
+from piston_cli import hard_disks
 from piston_cli.config import RunConfig
 from piston_cli.hard_disks import (_ETA_SPAN, ETA_CLOSE_PACKING, ETA_SWITCH,  # noqa: F401 (re-exported)
                                    eta_regularized, henderson_g, henderson_Z)
@@ -233,7 +233,7 @@ def params_from_config(cfg: RunConfig) -> OdeParams:
         m=float(cfg.m),
         Lx=float(cfg.Lx),
         Ly=float(cfg.Ly),
-        A=theory.A_const(cfg.sigma, cfg.m),
+        A=hard_disks.haff_constant(cfg.sigma, cfg.m),
         dissipation=1.0 - cfg.alpha * cfg.alpha,
         sigma_ex=float(cfg.sigma),
         F_res=0.0 if cfg.F2 is None else float(cfg.F2),

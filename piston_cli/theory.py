@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from piston_cli import hard_disks
+
 # scipy.optimize (brentq) is imported in the two root finders that use it: ~0.3 s of import that
 # the closed forms (gamma, Gamma, t0, eq. 9) do not need.
 
@@ -63,11 +65,12 @@ __all__ = [
 
 
 def A_const(sigma: float = 1.0, m: float = 1.0) -> float:
-    """Haff-law constant A = sqrt(pi) sigma sqrt(k_B / m) (paper, text before eq. 1).
+    """Haff-law constant A = sqrt(pi) sigma sqrt(k_B / m) (paper, text before eq. 1; defined in
+    hard_disks.haff_constant).
 
     Units: sigma (length) * sqrt(k_B/m); with k_B = 1, A has units length / sqrt(mass).
     """
-    return math.sqrt(math.pi) * sigma * math.sqrt(1.0 / m)
+    return hard_disks.haff_constant(sigma, m)
 
 
 def gamma_i(N: float, alpha: float, Ly: float, sigma: float = 1.0, m: float = 1.0) -> float:

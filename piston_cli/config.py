@@ -95,6 +95,8 @@ class RunConfig:
     v0: float = 0.0
     P2: float | None = None
     seed: int = 0
+    # normal restitution of disk-piston collisions on the (left, right) face; (1, 1): the paper
+    alpha_p: tuple[float, float] = (1.0, 1.0)
     record: RecordConfig = field(default_factory=RecordConfig)
     ode: OdeConfig = field(default_factory=OdeConfig)
     md: MdConfig = field(default_factory=MdConfig)
@@ -104,6 +106,11 @@ class RunConfig:
     def F2(self) -> float | None:
         """Constant force on the piston's right face, P2 * Ly (None without a reservoir)."""
         return None if self.P2 is None else self.P2 * self.Ly
+
+    @property
+    def piston_elastic(self) -> bool:
+        """Both faces of the piston elastic (alpha_p = 1, the paper's piston)."""
+        return self.alpha_p == (1.0, 1.0)
 
     @property
     def fixed_piston(self) -> bool:
@@ -133,6 +140,7 @@ _TOP = {
     "t_end": ("float", True, None),
     "t_start": ("float", False, 0.0),
     "seed": ("int", False, 0),
+    "alpha_p": ("faces", False, (1.0, 1.0)),
 }
 _TABLES = {
     "record": {
@@ -202,6 +210,14 @@ def _coerce(name: str, kind: str, value: Any) -> Any:
         if not isinstance(value, bool):
             raise ConfigError(f"{name} = {_fmt(value)}: must be true or false")
         return value
+    if kind == "faces":
+        # one value for both faces of the piston, or [left, right]
+        if isinstance(value, (list, tuple)):
+            if len(value) != 2:
+                raise ConfigError(f"{name} = {_fmt(list(value))}: one number, or two [left face, right face]")
+            return tuple(_coerce(f"{name}[{i}]", "float", v) for i, v in enumerate(value))
+        v = _coerce(name, "float", value)
+        return (v, v)
     if kind == "floatlist":
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f"{name} = {_fmt(value)}: must be a list of times, e.g. [0, 1e6]")
@@ -272,6 +288,11 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
         raise ConfigError("N1 = N2 = 0: the MD needs at least one disk, allowed range N1 + N2 >= 1 "
                           "(model = \"ode\" runs an empty box)")
     _require_range("alpha", top["alpha"], 0.0, 1.0, lo_open=True, hi_open=False)
+    # alpha_p = 0 is left out: a disk would then move with the piston, and under the reservoir's
+    # force the piston accelerates into it again at once (collisions without end at one time)
+    for i, a in enumerate(top["alpha_p"]):
+        name = "alpha_p" if top["alpha_p"][0] == top["alpha_p"][1] else f"alpha_p[{i}]"
+        _require_range(name, a, 0.0, 1.0, lo_open=True, hi_open=False)
     _positive("M", top["M"], allow_inf=True)
     for key in ("Lx", "Ly", "T1", "T2", "sigma", "m", "t_end"):
         _positive(key, top[key])
@@ -454,6 +475,11 @@ def to_dict(cfg: RunConfig) -> dict[str, Any]:
                 # the default engine is left out: a fast run's text (its hash, its checkpoints)
                 # is what it was before md.engine existed
                 del out[f.name]["engine"]
+        elif f.name == "alpha_p":
+            # the elastic piston is left out (a run's text and hash are what they were before
+            # alpha_p existed); equal faces are one number
+            if value != (1.0, 1.0):
+                out[f.name] = value[0] if value[0] == value[1] else list(value)
         elif value is not None:
             out[f.name] = value
     return out

@@ -11,7 +11,7 @@ disks keeps l_i = X_i). With F_i the force of gas i on the piston (positive numb
 right, F_2 pushes left), Z_i the compressibility factor and zeta_i the Haff cooling rate,
 
     M dv/dt = F_1 - F_2,   N_1 dT_1/dt = -F_1 v - N_1 zeta_1 T_1,   N_2 dT_2/dt = +F_2 v - N_2 zeta_2 T_2,
-    dD/dt = N_1 zeta_1 T_1 + N_2 zeta_2 T_2          (D: energy dissipated by disk-disk collisions)
+    dD/dt = N_1 zeta_1 T_1 + N_2 zeta_2 T_2          (D: energy dissipated)
 
 * ideal (eqs. 1-3): F_i = N_i T_i / X_i, Z_i = 1, zeta_i = gamma_i sqrt(T_i) / X_i with
   gamma_i = A (1 - alpha^2) N_i / Ly, A = sqrt(pi) sigma sqrt(k_B/m). Equivalent to
@@ -40,6 +40,9 @@ right, F_2 pushes left), Z_i the compressibility factor and zeta_i the Haff cool
   reaches the wall of an empty chamber (N_i = 0, no reservoir stopping it), it bounces
   elastically (v -> -v, at l_i = ``WALL_BOUNCE`` L_acc; the time error is ~ 1e-10 Lx / |v|).
 * M = inf: the piston stays at x0 (v = 0), the chambers only cool. alpha = 1: no dissipation.
+* An inelastic piston (``cfg.alpha_p`` < 1 on a face, docs/theory.md "An inelastic piston"):
+  zeta_i gains the cooling of gas i through its face, (1 - alpha_p,i^2) (Z_i / l_i)
+  sqrt(T_i / (2 pi m)) (:func:`face_cooling`); with alpha_p = 1 the term is not evaluated at all.
 
 Integration variables and tolerances
 -------------------------------------
@@ -186,6 +189,7 @@ class OdeParams:
     sigma_ex: float  # excluded diameter for "enskog" (ignored by "ideal")
     F_res: float = 0.0  # constant reservoir force on the right face (P2 * Ly), 0 without
     closure: str = "ideal"
+    alpha_p: tuple[float, float] = (1.0, 1.0)  # restitution of the piston's (left, right) face
     # derived (filled in __post_init__)
     s1: float = field(default=0.0, init=False)  # X_1 - l_1
     s2: float = field(default=0.0, init=False)  # X_2 - l_2
@@ -196,6 +200,7 @@ class OdeParams:
     k2: float = field(default=0.0, init=False)
     fixed: bool = field(default=False, init=False)
     invM: float = field(default=0.0, init=False)
+    lossy_piston: bool = field(default=False, init=False)  # a face with alpha_p < 1
 
     def __post_init__(self):
         if self.closure not in ("ideal", "enskog"):
@@ -213,6 +218,7 @@ class OdeParams:
         put("k2", math.pi * self.sigma_ex**2 * self.N2 / (4.0 * self.Ly))
         put("fixed", math.isinf(self.M))
         put("invM", 0.0 if math.isinf(self.M) else 1.0 / self.M)
+        put("lossy_piston", tuple(self.alpha_p) != (1.0, 1.0))
         if not self.L_acc > 0:
             raise ValueError("no accessible length: Lx <= excluded diameters")
 
@@ -231,6 +237,7 @@ def params_from_config(cfg: RunConfig) -> OdeParams:
         sigma_ex=float(cfg.sigma),
         F_res=0.0 if cfg.F2 is None else float(cfg.F2),
         closure=cfg.ode.closure,
+        alpha_p=tuple(cfg.alpha_p),
     )
 
 
@@ -257,14 +264,28 @@ def henderson_Z(eta: float) -> float:
     return hard_disks.compressibility(eta_regularized(eta))
 
 
+def face_cooling(p: OdeParams, face: int, N: float, Zl: float, T: float) -> float:
+    """Cooling rate (per unit of the gas's energy N T) of gas ``face`` (0: left) through its
+    face of the piston: theory.piston_face_loss_rate / (N T), at the contact density
+    n_c = P / T = N Z / (l Ly) (contact theorem; Z / l = 1 / X for the ideal closure)."""
+    if not T > 0.0:
+        return 0.0
+    return float(theory.piston_face_loss_rate(p.alpha_p[face], N * Zl / p.Ly, T, p.Ly, p.m)) / (N * T)
+
+
 def closure_ideal(p: OdeParams, X1, X2, l1, l2, T1, T2):
-    """Eqs. 1-3: returns (F1, F2, Z1, Z2, zeta1, zeta2); F2 includes the reservoir force."""
+    """Eqs. 1-3: returns (F1, F2, Z1, Z2, zeta1, zeta2); F2 includes the reservoir force.
+    zeta_i includes the cooling through an inelastic piston face (face_cooling)."""
     F1 = Z1 = z1 = 0.0
     F2, Z2, z2 = p.F_res, 0.0, 0.0
     if p.N1 > 0:
         F1, Z1, z1 = p.N1 * T1 / X1, 1.0, p.gamma1 * math.sqrt(T1) / X1
+        if p.lossy_piston:
+            z1 += face_cooling(p, 0, p.N1, 1.0 / X1, T1)
     if p.N2 > 0:
         F2, Z2, z2 = F2 + p.N2 * T2 / X2, 1.0, p.gamma2 * math.sqrt(T2) / X2
+        if p.lossy_piston:
+            z2 += face_cooling(p, 1, p.N2, 1.0 / X2, T2)
     return F1, F2, Z1, Z2, z1, z2
 
 
@@ -272,6 +293,7 @@ def closure_enskog(p: OdeParams, X1, X2, l1, l2, T1, T2):
     """physics.md 5: returns (F1, F2, Z1, Z2, zeta1, zeta2); F2 includes the reservoir force.
 
     With sigma_ex = 0 every factor is exactly 1 and l_i = X_i: identical to :func:`closure_ideal`.
+    zeta_i includes the cooling through an inelastic piston face (face_cooling).
     """
     F1 = Z1 = z1 = 0.0
     F2, Z2, z2 = p.F_res, 0.0, 0.0
@@ -281,11 +303,15 @@ def closure_enskog(p: OdeParams, X1, X2, l1, l2, T1, T2):
         Z1 = henderson_Z(eta)
         F1 = p.N1 * T1 * Z1 / l1
         z1 = c * p.N1 * henderson_g(eta) * math.sqrt(T1) / X1
+        if p.lossy_piston:
+            z1 += face_cooling(p, 0, p.N1, Z1 / l1, T1)
     if p.N2 > 0:
         eta = p.k2 / X2
         Z2 = henderson_Z(eta)
         F2 = F2 + p.N2 * T2 * Z2 / l2
         z2 = c * p.N2 * henderson_g(eta) * math.sqrt(T2) / X2
+        if p.lossy_piston:
+            z2 += face_cooling(p, 1, p.N2, Z2 / l2, T2)
     return F1, F2, Z1, Z2, z1, z2
 
 

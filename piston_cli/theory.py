@@ -32,6 +32,8 @@ __all__ = [
     "Gamma_from_params",
     "t0",
     "symmetric_temperature",
+    "piston_face_loss_rate",
+    "piston_cooling_temperature",
     "cubic_residual",
     "cubic_roots",
     "complex_pair_threshold",
@@ -120,6 +122,34 @@ def symmetric_temperature(t, T0: float, gamma: float, Lx: float):
     """
     t = np.asarray(t, dtype=float)
     out = T0 * (1.0 + gamma * math.sqrt(T0) * t / Lx) ** -2
+    return float(out) if out.ndim == 0 else out
+
+
+# --------------------------------------------------------------------------------------------
+# An inelastic piston (docs/theory.md, "An inelastic piston")
+
+
+def piston_face_loss_rate(alpha_p: float, n_contact, T, Ly: float, m: float = 1.0):
+    """Energy a gas loses per unit time through a piston face of restitution alpha_p.
+
+    (1 - alpha_p^2) n_c Ly sqrt(T^3 / (2 pi m)): the Maxwellian flux n_c sqrt(T / (2 pi m)) of a
+    2D gas on a face of length Ly at rest, times the mean loss per collision (1 - alpha_p^2) T
+    (the flux-weighted <m u^2 / 2> is T). n_c is the density at contact: n for an ideal gas, and
+    by the contact theorem P / T = n Z for a dense one. A heavy piston (M >> m) at rest: the
+    reduced mass is taken as m. Units: energy / time. 0 for alpha_p = 1.
+    """
+    return (1.0 - alpha_p * alpha_p) * n_contact * Ly * np.sqrt(np.asarray(T) ** 3 / (2.0 * math.pi * m))
+
+
+def piston_cooling_temperature(t, T0: float, alpha_p: float, X: float, m: float = 1.0):
+    """Elastic ideal gas in a chamber of length X cooled only by an inelastic fixed face.
+
+    N dT/dt = -piston_face_loss_rate(alpha_p, N / (X Ly), T, Ly, m) is dT/dt = -c T^(3/2) with
+    c = (1 - alpha_p^2) / (X sqrt(2 pi m)), so T(t) = T0 (1 + c sqrt(T0) t / 2)^(-2) (a Haff law
+    whose rate falls as 1/X). Units: energy. Accepts scalars or arrays for t.
+    """
+    c = (1.0 - alpha_p * alpha_p) / (X * math.sqrt(2.0 * math.pi * m))
+    out = T0 * (1.0 + 0.5 * c * math.sqrt(T0) * np.asarray(t, dtype=float)) ** -2
     return float(out) if out.ndim == 0 else out
 
 

@@ -82,6 +82,12 @@ def test_toml_round_trip_is_exact():
         (dict(stop={"temperature_ratio": 2.0}), "stop.temperature_ratio = 2.0"),
         (dict(stop={"wall_distance": 0.0}), "stop.wall_distance = 0.0"),
         (dict(recrod={"dt": 1.0}), "unknown table [recrod] (did you mean 'record'?)"),
+        (dict(alpha_p=0.0), "alpha_p = 0.0: outside the allowed range (0, 1]"),
+        (dict(alpha_p=1.2), "alpha_p = 1.2: outside the allowed range (0, 1]"),
+        (dict(alpha_p=[1.0, -0.5]), "alpha_p[1] = -0.5: outside the allowed range (0, 1]"),
+        (dict(alpha_p=[0.9, 0.8, 0.7]), "alpha_p = [0.9, 0.8, 0.7]: one number, or two"),
+        (dict(alpha_p="soft"), "alpha_p = 'soft': must be a number"),
+        (dict(alpha_p=[0.9, "x"]), "alpha_p[1] = 'x': must be a number"),
     ],
 )
 def test_bad_values_name_key_and_range(kw, fragment):
@@ -176,3 +182,19 @@ def test_md_engine_default_and_reference():
     assert 'engine = "reference"' in C.to_toml(ref)
     assert C.from_dict(tomllib.loads(C.to_toml(ref))) == ref
     assert C.config_hash(fast) != C.config_hash(ref)
+
+
+def test_alpha_p_default_one_or_two_faces():
+    """alpha_p: (1, 1) by default and then left out of the canonical text (a run's hash is what
+    it was before the key existed); one number sets both faces; [left, right] round-trips."""
+    default, both, faces = make(), make(alpha_p=0.9), make(alpha_p=[1, 0.8])
+    assert default.alpha_p == (1.0, 1.0) and default.piston_elastic
+    assert "alpha_p" not in C.to_toml(default)
+    assert both.alpha_p == (0.9, 0.9) and "alpha_p = 0.9\n" in C.to_toml(both)
+    assert faces.alpha_p == (1.0, 0.8) and "alpha_p = [1.0, 0.8]" in C.to_toml(faces)
+    assert not faces.piston_elastic
+    for cfg in (both, faces):
+        assert C.from_dict(tomllib.loads(C.to_toml(cfg))) == cfg
+    assert make(alpha_p=[1, 1]) == default
+    data = C.apply_overrides({"alpha_p": 0.5}, ["alpha_p=[0.7, 0.6]"])
+    assert data["alpha_p"] == [0.7, 0.6]

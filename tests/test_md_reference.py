@@ -52,13 +52,14 @@ def sync_events(N):
     return N // 2 + 3
 
 
-def _scene(N, alpha, M, P2, tc, seed):
+def _scene(N, alpha, M, P2, tc, seed, alpha_p=1.0):
     """A box of N disks (both chambers, or the left one against a P2 reservoir)."""
     N2 = 0 if P2 is not None else N // 2
     N1 = N - N2
     L = max(4.0, math.sqrt(N / 0.25))  # area fraction ~0.2
     d = dict(N1=N1, N2=N2, alpha=alpha, M=M, Lx=2 * L, Ly=L, T1=1.0, T2=0.6, t_end=1e6,
-             seed=seed, v0=0.0 if M == "inf" else 0.05, md={"tc": tc, "stall_events": 10**9})
+             seed=seed, v0=0.0 if M == "inf" else 0.05, md={"tc": tc, "stall_events": 10**9},
+             alpha_p=alpha_p)
     if P2 is not None:
         d["P2"] = P2
     return from_dict(d)
@@ -72,7 +73,7 @@ class FastStepper:
         if defer:  # wide cells, several disks each: crossings deferred to ticks, long scans
             monkeypatch.setattr(engine, "DEFER_MIN_WIDTH", 1.05)
             monkeypatch.setattr(engine, "DEFER_OCCUPANCY", 4.0)
-        eng = engine._Engine(cfg)
+        eng = engine.Engine(cfg)
         if superblocks:
             eng.hh, eng.hb, eng.bt = queue.allocate(eng.N + 1, engine._aligned_zeros, 1, queue.SUPER_SHIFT)
         eng.load_state(st)
@@ -120,7 +121,8 @@ class FastStepper:
         X, V = self.eng.piston(t)
         S, I = self.eng.S, self.eng.I
         return dict(pos=pos, vel=vel, X=X, V=V, ke=S[K.S_KE1] + S[K.S_KE2], ed=S[K.S_EDISS],
-                    coll=I[K.I_COLL], tc=I[K.I_TC], pcoll=I[K.I_PCOLL])
+                    coll=I[K.I_COLL], tc=I[K.I_TC], pcoll=I[K.I_PCOLL],
+                    epd=S[K.S_EPD:K.S_EPD + 2].copy())
 
 
 def _ref_next(ref):
@@ -142,7 +144,7 @@ def _ref_state(ref, t):
     X, V = ref.piston_at(t)
     n = ref.n
     return dict(pos=pos, vel=vel, X=X, V=V, ke=ref.ke[0] + ref.ke[1], ed=ref.e_diss,
-                coll=n["collisions"], tc=n["tc"], pcoll=n["piston"])
+                coll=n["collisions"], tc=n["tc"], pcoll=n["piston"], epd=np.array(ref.e_piston))
 
 
 def _compare(cfg, monkeypatch, path, per_disk=3.0):
@@ -166,7 +168,7 @@ def _compare(cfg, monkeypatch, path, per_disk=3.0):
         kinds.add(kf)
         n_events += 1
         contacts += len(wf)
-    return kinds, fast
+    return kinds, fast, ref
 
 
 def _cases():
@@ -191,7 +193,7 @@ def _cases():
 def test_same_events_and_states(N, alpha, M, P2, tc, path, seed, monkeypatch):
     """Both engines process the same physical events, at the same times, to the same state."""
     cfg = _scene(N, alpha, M, P2, tc, seed)
-    kinds, fast = _compare(cfg, monkeypatch, path)
+    kinds, fast, _ = _compare(cfg, monkeypatch, path)
     if PATHS[path].get("sync"):
         assert fast.syncs > 0
     assert DISK in kinds or N <= 5
@@ -207,7 +209,7 @@ def test_same_events_and_states(N, alpha, M, P2, tc, path, seed, monkeypatch):
 def test_many_seeds_with_every_path_on(seed, monkeypatch):
     """Every speed path at once, a moving piston between two inelastic gases, the TC model."""
     cfg = _scene(40, 0.8, 20.0, None, 0.3, 100 + seed)
-    kinds, fast = _compare(cfg, monkeypatch, "all")
+    kinds, fast, _ = _compare(cfg, monkeypatch, "all")
     assert {DISK, PISTON} <= kinds and fast.deferred > 0 and fast.syncs > 0
     assert fast.eng.I[K.I_TC] > 0  # the TC model acted
 
@@ -218,8 +220,39 @@ def test_piston_reaching_a_wall(path, monkeypatch):
     """A free piston (no right gas, no reservoir) driven to the right wall and back."""
     cfg = from_dict(dict(N1=6, N2=0, alpha=0.7, M=3.0, Lx=12.0, Ly=6.0, T1=1.0, T2=1.0, x0=8.0,
                          v0=1.5, t_end=1e6, seed=3, md={"tc": 0.3, "stall_events": 10**9}))
-    kinds, _ = _compare(cfg, monkeypatch, path, per_disk=6.0)
+    kinds, _, _ = _compare(cfg, monkeypatch, path, per_disk=6.0)
     assert {PISTON, PISTON_WALL, DISK} <= kinds
+
+
+def _inelastic_piston_cases():
+    """alpha_p one value for both faces or two, finite M and a fixed piston, the plain loop and
+    every speed path at once, the TC model short and long (tc = 0.3: some piston collisions
+    elastic by it)."""
+    out = []
+    k = 0
+    for alpha_p in (0.9, 0.5, (1.0, 0.8), (0.5, 0.9)):
+        for M in (20.0, "inf"):
+            for path in ("plain", "all"):
+                tc = 0.3 if k % 2 else 1e-4
+                out.append(pytest.param(alpha_p, M, path, tc, 300 + k,
+                                        id=f"{path}-ap{alpha_p}-M{M}-tc{tc}"))
+                k += 1
+    return out
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("alpha_p,M,path,tc,seed", _inelastic_piston_cases())
+def test_inelastic_piston_same_events_and_states(alpha_p, M, path, tc, seed, monkeypatch):
+    """An inelastic piston (alpha_p < 1 on one face or both): both engines process the same
+    events to the same state, the energy dissipated on each face included (state key epd)."""
+    ap = alpha_p if isinstance(alpha_p, tuple) else (alpha_p, alpha_p)
+    cfg = _scene(30, 0.9, M, None, tc, seed, alpha_p=list(ap))
+    # a narrow box: many disk-piston collisions within the horizon
+    cfg = cfg.replace(Lx=16.0, Ly=8.0, x0=8.0)
+    kinds, fast, ref = _compare(cfg, monkeypatch, path, per_disk=4.0)
+    assert PISTON in kinds
+    for s in (0, 1):  # each inelastic face dissipated, an elastic one did not
+        assert (ref.e_piston[s] > 0.0) == (ap[s] < 1.0), (s, ref.e_piston)
 
 
 def _run(data, engine_name):

@@ -63,6 +63,46 @@ def test_disk_piston_fixed_wall():
     assert rules.disk_piston(1.5, 0.25, 1.0, math.inf) == (2 * 0.25 - 1.5, 0.25)
 
 
+@given(st.floats(-5, 5), st.floats(-5, 5), st.floats(0.01, 1e6), st.floats(0.01, 1.0))
+@settings(max_examples=300, deadline=None)
+def test_disk_piston_inelastic_formula(u, V, M, alpha_p):
+    """u' - V' = -alpha_p (u - V), momentum kept, loss (1 - alpha_p^2) mu (u - V)^2 / 2."""
+    m = 1.0
+    u2, V2, loss = rules.disk_piston_inelastic(u, V, m, M, alpha_p)
+    w = u - V
+    assert u2 == pytest.approx(u - (1 + alpha_p) * M / (m + M) * w, rel=1e-12, abs=1e-12)
+    assert V2 == pytest.approx(V + (1 + alpha_p) * m / (m + M) * w, rel=1e-12, abs=1e-12)
+    assert u2 - V2 == pytest.approx(-alpha_p * w, rel=1e-9, abs=1e-9)
+    assert m * u2 + M * V2 == pytest.approx(m * u + M * V, rel=1e-9, abs=1e-9)
+    mu = m * M / (m + M)
+    assert loss == pytest.approx((1 - alpha_p**2) * mu * w * w / 2, rel=1e-12, abs=1e-300)
+    e0 = 0.5 * m * u * u + 0.5 * M * V * V
+    e1 = 0.5 * m * u2 * u2 + 0.5 * M * V2 * V2
+    assert e0 - e1 == pytest.approx(loss, rel=1e-6, abs=1e-9 * max(1.0, e0))
+    # alpha_p = 1 is the elastic rule (to round-off; the kernels keep disk_piston's own formula)
+    assert rules.disk_piston_inelastic(u, V, m, M, 1.0)[:2] == pytest.approx(
+        rules.disk_piston(u, V, m, M), rel=1e-12, abs=1e-12)
+
+
+@given(st.floats(-5, 5), st.floats(0.01, 1.0))
+@settings(max_examples=100, deadline=None)
+def test_disk_piston_inelastic_fixed_wall(u, alpha_p):
+    """M = inf, the wall at rest: u' = -alpha_p u exactly, loss (1 - alpha_p^2) m u^2 / 2."""
+    m = 1.7
+    u2, V2, loss = rules.disk_piston_inelastic(u, 0.0, m, math.inf, alpha_p)
+    assert u2 == -alpha_p * u and V2 == 0.0
+    assert loss == pytest.approx((1 - alpha_p**2) * m * u * u / 2, rel=1e-14, abs=1e-300)
+    assert 0.5 * m * (u * u - u2 * u2) == pytest.approx(loss, rel=1e-9, abs=1e-12)
+
+
+def test_disk_piston_inelastic_example():
+    # a disk at 2 into a piston of mass 3 at rest, alpha_p = 0.5: w' = -1, momentum 2
+    u2, V2, loss = rules.disk_piston_inelastic(2.0, 0.0, 1.0, 3.0, 0.5)
+    assert (u2, V2) == pytest.approx((-0.25, 0.75))
+    assert loss == pytest.approx(0.75 * 0.75 * 4 / 2)  # (1 - 1/4) (3/4) 2^2 / 2
+    assert 0.5 * 4 - (0.5 * 0.25**2 + 1.5 * 0.75**2) == pytest.approx(loss)
+
+
 def test_wall_specular():
     assert rules.wall(0.7) == -0.7
 

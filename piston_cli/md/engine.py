@@ -212,6 +212,9 @@ FLOAT_PARAMETERS = (
     (K.P_STALL_DT, lambda cfg: stall_window(cfg)),
     (K.P_WALL_DIST, lambda cfg: _given(cfg.stop.wall_distance, -1.0)),  # -1: no such stop
     (K.P_TRATIO, lambda cfg: _given(cfg.stop.temperature_ratio, -1.0)),
+    # restitution of disk-piston collisions on the left and right face (1: elastic, the paper)
+    (K.P_ALPHAP, lambda cfg: cfg.alpha_p[0]),
+    (K.P_ALPHAP + 1, lambda cfg: cfg.alpha_p[1]),
 )
 INT_PARAMETERS = (
     (K.Q_N, lambda cfg: cfg.N1 + cfg.N2),
@@ -573,6 +576,7 @@ def _attrs(eng: Engine, writer, reason: str) -> None:
         md_t=eng.t_now,
         md_stop_reason=reason,
         md_cells=np.array([[int(eng.Q[K.Q_NX + s]), int(eng.Q[K.Q_NY + s])] for s in (0, 1)], np.int64),
+        md_piston_dissipated=np.array([float(eng.S[K.S_EPD + s]) for s in (0, 1)]),
     )
 
 

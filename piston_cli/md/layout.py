@@ -49,7 +49,8 @@ P_DX, P_DY = 18, 20  # 18, 19 and 20, 21: crossing tolerance of side s per axis 
 P_TAU = 22  # tick of the deferred crossings (0: none deferred)
 P_TAUINV = 23  # 1 / P_TAU
 P_INVNY = 24  # 24, 25: 1 / Q[Q_NY + s], for a cell's column without an integer division
-NP = 26
+P_ALPHAP = 26  # 26, 27: normal restitution of disk-piston collisions on the piston's face s
+NP = 28
 # ---- int parameters Q (cell counts per side s: Q[Q_NX + s], Q[Q_NY + s])
 Q_N, Q_N1, Q_N2, Q_FIXED, Q_STALL_EVENTS, Q_SYNC_EVENTS, Q_MAX_EVENTS = range(7)
 Q_NX, Q_NY = 7, 9  # 7, 8 and 9, 10
@@ -59,7 +60,8 @@ NQ = 12
 S_T, S_TBASE, S_X, S_V, S_TP, S_XZ, S_KE1, S_KE2, S_EDISS, S_IMP1, S_IMP2 = range(11)
 S_TPREV, S_STALL_T0, S_TSTOP = 11, 12, 13
 S_TBUCKET = 14  # time of the next non-empty tick of deferred crossings (inf: none)
-NS = 16
+S_EPD = 16  # 16, 17: energy dissipated on the piston's face s (included in S_EDISS)
+NS = 18
 # ---- int state I
 I_EVENTS, I_COLL, I_TC, I_PCOLL, I_WCOLL, I_ISAMPLE, I_ISNAP, I_NBUF = range(8)
 I_STALL_N0, I_SYNC_N0, I_PCNT, I_HAVE_PREV = 8, 9, 10, 11

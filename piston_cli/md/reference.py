@@ -15,7 +15,9 @@ times of ``rules.py``, the initial state (state.py), the observables and the out
   the earliest of its contacts with the disks and with the box walls. A fixed piston (M = inf) is
   a wall in the disks' predictions.
 * TC model (Luding & McNamara 1998): a disk-disk collision within ``md.tc`` of either disk's
-  last collision (with a disk, a wall or the piston) is elastic.
+  last collision (with a disk, a wall or the piston) is elastic; so is a disk-piston collision
+  within ``md.tc`` of the disk's last collision (an inelastic face, ``alpha_p`` < 1: the
+  elastic rule then, as for a face with alpha_p = 1; rules.disk_piston_inelastic).
 * Stops, samples and snapshots follow engine.py's rules; ``events`` counts this engine's own
   events (collisions, contacts and stale events), so it is not the fast engine's count.
 
@@ -45,6 +47,7 @@ _gap_time = rules.gap_time.py_func
 _disk_disk = rules.disk_disk.py_func
 _disk_disk_loss = rules.disk_disk_loss.py_func
 _disk_piston = rules.disk_piston.py_func
+_disk_piston_inelastic = rules.disk_piston_inelastic.py_func
 _wall = rules.wall.py_func
 #: the temperature-ratio stop is checked at every sample and every this many events (engine.py)
 TRATIO_CHECK_EVENTS = 1024
@@ -71,6 +74,7 @@ class ReferenceEngine:
         ke = 0.5 * self.m * (self.vx**2 + self.vy**2)
         self.ke = [float(np.sum(ke[self.side == s])) for s in (0, 1)]
         self.e_diss = 0.0
+        self.e_piston = [0.0, 0.0]  # of e_diss, the energy dissipated on each face of the piston
         self.impulse = [0.0, 0.0]  # impulse given to the piston since the last sample, +x
         self.n = dict(events=0, collisions=0, tc=0, piston=0, wall=0, stale=0, rescans=0)
         self.heap: list = []
@@ -205,9 +209,15 @@ class ReferenceEngine:
 
     def hit_piston(self, i, t):
         """Disk i meets the piston (fixed: V = 0, M = inf) at time t; the piston is at t."""
-        u, e0 = self.vx[i], self.kinetic(i)
+        u, e0, s = self.vx[i], self.kinetic(i), self.side[i]
         V = 0.0 if self.fixed else self.V
-        self.vx[i], V2 = _disk_piston(u, V, self.m, self.M)
+        ap = self.cfg.alpha_p[s]
+        if ap == 1.0 or t - self.t_last[i] < self.cfg.md.tc:
+            self.vx[i], V2 = _disk_piston(u, V, self.m, self.M)
+        else:
+            self.vx[i], V2, loss = _disk_piston_inelastic(u, V, self.m, self.M, ap)
+            self.e_diss += loss
+            self.e_piston[s] += loss
         if not self.fixed:
             self.V = V2
             self.count[self.N] += 1
@@ -415,7 +425,8 @@ def _result(eng, reason, wall0, n_samples, n_frames, writer):
         md_tc_collisions=n["tc"], md_piston_collisions=n["piston"], md_wall_collisions=n["wall"],
         md_cell_crossings=0, md_deferred_crossings=0, md_stale_events=n["stale"],
         md_piston_rescans=n["rescans"], md_t=eng.t, md_stop_reason=reason,
-        md_cells=np.ones((2, 2), np.int64))  # all pairs: one cell per chamber
+        md_cells=np.ones((2, 2), np.int64),  # all pairs: one cell per chamber
+        md_piston_dissipated=np.array(eng.e_piston))
     writer.flush()
     X, V = eng.piston_at(eng.t)
     T1, T2 = eng.temperatures()

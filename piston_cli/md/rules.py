@@ -54,6 +54,32 @@ def disk_piston(u, V, m, M):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def disk_piston_inelastic(u, V, m, M, alpha_p):
+    """Disk-piston collision along x with normal restitution ``alpha_p`` (0 < alpha_p <= 1).
+
+    The relative velocity w = u - V becomes -alpha_p w and the momentum m u + M V is conserved:
+    u' = u - (1 + alpha_p) M w / (m + M), V' = V + (1 + alpha_p) m w / (m + M); for M = inf
+    u' = V - alpha_p w, V' = V. Returns (u', V', loss): the kinetic energy lost,
+    loss = (1 - alpha_p^2) mu w^2 / 2 with mu = m M / (m + M) (mu = m for M = inf).
+
+    The kernels call it only for alpha_p < 1 and keep :func:`disk_piston` for an elastic face
+    (its round-off, hence the paper's trajectories, unchanged). TC model: a collision within tc
+    of the disk's last collision is elastic, as a disk-disk one is (disks.collide_disks). A disk
+    caught between a neighbour and an inelastic piston can collapse exactly as a row of disks
+    does (each return to the piston loses a fraction of the relative speed, so the collisions
+    pile up in finite time); the TC model is what keeps a disk-disk collapse off, and a disk's
+    last collision time already counts its piston contacts there, so a disk-piston collision
+    uses the same test on the disk's own history (the piston has no tc of its own).
+    """
+    w = u - V
+    if math.isinf(M):
+        return V - alpha_p * w, V, (1.0 - alpha_p * alpha_p) * 0.5 * m * w * w
+    s = m + M
+    h = (1.0 + alpha_p) * w / s
+    return u - h * M, V + h * m, (1.0 - alpha_p * alpha_p) * 0.5 * (m * M / s) * w * w
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def wall(u):
     """Specular elastic reflection on a wall normal to this velocity component."""
     return -u

@@ -113,6 +113,37 @@ def test_energy_balance(alpha, M):
         assert w["energy/dissipated"][-1] == 0.0
 
 
+@pytest.mark.parametrize("alpha_p", [1.0, 0.9, 0.5, (1.0, 0.8)])
+@pytest.mark.parametrize("M", [20.0, "inf"])
+@pytest.mark.parametrize("alpha", [1.0, 0.9])
+def test_energy_balance_inelastic_piston(alpha_p, M, alpha):
+    """An inelastic piston: kinetic + piston + dissipated stays at its initial value to 1e-10,
+    the piston's share of the dissipated energy is recorded per face (md_piston_dissipated: all
+    of it for elastic gases, none on an elastic face)."""
+    ap = alpha_p if isinstance(alpha_p, tuple) else (alpha_p, alpha_p)
+    cfg = cfg_of(alpha=alpha, M=M, t_end=100.0, alpha_p=list(ap))
+    res, w = run_in_memory(cfg)
+    assert res.stop_reason == "t_end" and res.piston_collisions > 100
+    assert energy_drift(cfg, w) < 1e-10
+    face = w.attrs["md_piston_dissipated"]
+    for s in (0, 1):
+        assert (face[s] > 0.0) == (ap[s] < 1.0)
+    if alpha == 1.0:
+        assert w["energy/dissipated"][-1] == pytest.approx(face.sum(), rel=1e-12, abs=0.0)
+    else:
+        assert w["energy/dissipated"][-1] > face.sum()
+
+
+def test_energy_balance_inelastic_piston_reservoir():
+    """An inelastic piston under a P2 reservoir: kinetic + piston + dissipated + F2 X kept."""
+    cfg = from_dict(dict(N1=60, N2=0, alpha=0.95, M=30.0, Lx=40.0, Ly=15.0, T1=1.0, T2=1.0,
+                         P2=0.05, t_end=200.0, alpha_p=0.7))
+    res, w = run_in_memory(cfg)
+    assert res.piston_collisions > 100
+    assert energy_drift(cfg, w) < 1e-10
+    assert w.attrs["md_piston_dissipated"][0] > 0.0
+
+
 def test_energy_balance_pressure_reservoir():
     cfg = from_dict(dict(N1=60, N2=0, alpha=0.9, M=30.0, Lx=40.0, Ly=15.0, T1=1.0, T2=1.0,
                          P2=0.05, t_end=200.0))

@@ -492,3 +492,76 @@ def test_enskog_stops_when_a_chamber_jams_at_close_packing():
     eta_final = 100 * math.pi / 4 / (res.X * 50.0)
     assert abs(eta_final / ETA_CP - 1) < 1e-6
     assert res.t_final < cfg.t_end and all(math.isfinite(v) for v in sink.x)
+
+
+# --------------------------------------------------------------------------------------------
+# 6. an inelastic piston (docs/theory.md, "An inelastic piston")
+
+
+def test_inelastic_piston_cools_elastic_gases_by_the_closed_form():
+    """alpha = 1, fixed piston, faces 0.5 and 0.8: each gas follows T0 (1 + c sqrt(T0) t/2)^-2,
+    c = (1 - alpha_p^2) / (X sqrt(2 pi m)) (theory.piston_cooling_temperature), to 1e-8."""
+    cfg = make(M="inf", alpha=1.0, alpha_p=[0.5, 0.8], N1=100, N2=40, T1=2.0, T2=0.5, x0=30.0,
+               t_end=1e5)
+    res, t, v, _ = run(cfg)
+    assert res.stop_reason == "t_end"
+    for ap, T0, X, key in ((0.5, 2.0, 30.0, "left/temperature"), (0.8, 0.5, 70.0, "right/temperature")):
+        T = th.piston_cooling_temperature(t, T0, ap, X)
+        assert np.max(np.abs(v[key] / T - 1)) < 1e-8
+    assert v["left/temperature"][-1] < 0.01 * 2.0  # it did cool
+    assert energy_error(cfg, v) < 1e-9
+
+
+@pytest.mark.parametrize("closure", ["ideal", "enskog"])
+def test_inelastic_piston_energy_balance_and_extra_cooling(closure):
+    """A moving piston with inelastic faces: kinetic + piston + dissipated is kept. Equal faces
+    keep the symmetric state and cool both gases more than an elastic piston; faces [1, 0.8]
+    break it: the gas behind the lossy right face cools faster and the piston drifts right."""
+    base = dict(alpha=0.99, t_end=1e4, ode=dict(closure=closure))
+    res0, _, v0, _ = run(make(**base))
+    cfg = make(alpha_p=0.8, **base)
+    res, _, v, _ = run(cfg)
+    assert energy_error(cfg, v) < 1e-9
+    assert res.X == pytest.approx(50.0, abs=1e-6)
+    assert res.T1 < 0.9 * res0.T1 and res.T2 == pytest.approx(res.T1, rel=1e-6)
+    assert v["energy/dissipated"][-1] > v0["energy/dissipated"][-1]
+    cfg = make(alpha_p=[1.0, 0.8], **base)
+    res, _, v, _ = run(cfg)
+    assert energy_error(cfg, v) < 1e-9
+    assert res.X > 55.0 and np.all(np.diff(v["piston/position"]) >= -1e-9)
+
+
+@pytest.mark.parametrize("closure", ["ideal", "enskog"])
+def test_face_cooling_is_the_flux_times_the_loss(closure):
+    """zeta_i gains (1 - alpha_p,i^2) n_c Ly sqrt(T^3 / (2 pi m)) / (N_i T_i) with the contact
+    density n_c = F_i / (Ly T_i) (contact theorem); the flux-weighted mean loss per collision is
+    (1 - alpha_p^2) T (numerical quadrature of a 1D Maxwellian)."""
+    p0 = _params(closure)
+    p = dataclasses.replace(p0, alpha_p=(0.6, 0.9))
+    X1, T1, T2 = 30.0, 1.3, 0.4
+    args = (X1, 100 - X1, X1 - p.s1, 100 - X1 - p.s2, T1, T2)
+    F1, F2, *_, z1, z2 = ode._CLOSURES[closure](p, *args)
+    *_, y1, y2 = ode._CLOSURES[closure](p0, *args)
+    for ap, F, T, N, dz in ((0.6, F1, T1, 100, z1 - y1), (0.9, F2, T2, 100, z2 - y2)):
+        W = (1 - ap**2) * (F / (50.0 * T)) * 50.0 * math.sqrt(T**3 / (2 * math.pi))
+        assert dz * N * T == pytest.approx(W, rel=1e-12)
+    # <(1 - a^2) m u^2 / 2> over the flux u f(u), u > 0, of a 1D Maxwellian at T = 1.3, m = 1
+    from scipy.integrate import quad
+
+    f = lambda u: math.exp(-u * u / (2 * T1)) / math.sqrt(2 * math.pi * T1)
+    flux = quad(lambda u: u * f(u), 0, np.inf)[0]
+    loss = quad(lambda u: u * f(u) * 0.5 * u * u, 0, np.inf)[0]
+    assert loss / flux == pytest.approx(T1, rel=1e-10)
+    assert th.piston_face_loss_rate(0.6, 0.2, T1, 50.0) == pytest.approx((1 - 0.36) * 0.2 * 50.0 * loss, rel=1e-10)
+
+
+def test_elastic_piston_never_evaluates_the_face_term(monkeypatch):
+    """alpha_p = 1 (the default): the face term is not computed at all, so the ODE's results
+    are today's to the bit."""
+    def boom(*a):
+        raise AssertionError("face_cooling called with alpha_p = 1")
+
+    monkeypatch.setattr(ode, "face_cooling", boom)
+    for closure in ("ideal", "enskog"):
+        res, *_ = run(make(t_end=1e4, ode=dict(closure=closure)))
+        assert res.stop_reason == "t_end"

@@ -41,8 +41,8 @@ right, F_2 pushes left), Z_i the compressibility factor and zeta_i the Haff cool
   elastically (v -> -v, at l_i = ``WALL_BOUNCE`` L_acc; the time error is ~ 1e-10 Lx / |v|).
 * M = inf: the piston stays at x0 (v = 0), the chambers only cool. alpha = 1: no dissipation.
 * An inelastic piston (``cfg.alpha_p`` < 1 on a face, docs/theory.md "An inelastic piston"):
-  zeta_i gains the cooling of gas i through its face, (1 - alpha_p,i^2) (Z_i / l_i)
-  sqrt(T_i / (2 pi m)) (:func:`face_cooling`); with alpha_p = 1 the term is not evaluated at all.
+  zeta_i gains the cooling of gas i through its face, (1 - alpha_p,i) (Z_i / l_i)
+  sqrt(2 T_i / (pi m)) (:func:`face_cooling`); with alpha_p = 1 the term is not evaluated at all.
 
 Integration variables and tolerances
 -------------------------------------

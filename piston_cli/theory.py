@@ -132,23 +132,28 @@ def symmetric_temperature(t, T0: float, gamma: float, Lx: float):
 def piston_face_loss_rate(alpha_p: float, n_contact, T, Ly: float, m: float = 1.0):
     """Energy a gas loses per unit time through a piston face of restitution alpha_p.
 
-    (1 - alpha_p^2) n_c Ly sqrt(T^3 / (2 pi m)): the Maxwellian flux n_c sqrt(T / (2 pi m)) of a
-    2D gas on a face of length Ly at rest, times the mean loss per collision (1 - alpha_p^2) T
-    (the flux-weighted <m u^2 / 2> is T). n_c is the density at contact: n for an ideal gas, and
-    by the contact theorem P / T = n Z for a dense one. A heavy piston (M >> m) at rest: the
-    reduced mass is taken as m. Units: energy / time. 0 for alpha_p = 1.
+    (1 - alpha_p) n_c Ly sqrt(2 T^3 / (pi m)) (docs/theory.md, "An inelastic piston"): the
+    disks arrive as a half-Maxwellian at the gas's temperature T, of density parameter n_h
+    (flux n_h sqrt(T / (2 pi m)), momentum flux n_h T / 2), each losing on average
+    (1 - alpha_p^2) T; the face's pressure (1 + alpha_p) n_h T / 2 is the gas's pressure n_c T,
+    so n_h = 2 n_c / (1 + alpha_p). n_c is the density at contact: n for an ideal gas, and by
+    the contact theorem P / T = n Z for a dense one. A heavy piston (M >> m) at rest: the
+    reduced mass is taken as m. To first order in 1 - alpha_p it is the naive (1 - alpha_p^2)
+    n_c Ly sqrt(T^3 / (2 pi m)) (a full Maxwellian at the face, which breaks the momentum
+    balance there); at alpha_p = 0.5 the MD's rate is this one (docs/reproduction.md).
+    Units: energy / time. 0 for alpha_p = 1.
     """
-    return (1.0 - alpha_p * alpha_p) * n_contact * Ly * np.sqrt(np.asarray(T) ** 3 / (2.0 * math.pi * m))
+    return (1.0 - alpha_p) * n_contact * Ly * np.sqrt(2.0 * np.asarray(T) ** 3 / (math.pi * m))
 
 
 def piston_cooling_temperature(t, T0: float, alpha_p: float, X: float, m: float = 1.0):
     """Elastic ideal gas in a chamber of length X cooled only by an inelastic fixed face.
 
     N dT/dt = -piston_face_loss_rate(alpha_p, N / (X Ly), T, Ly, m) is dT/dt = -c T^(3/2) with
-    c = (1 - alpha_p^2) / (X sqrt(2 pi m)), so T(t) = T0 (1 + c sqrt(T0) t / 2)^(-2) (a Haff law
-    whose rate falls as 1/X). Units: energy. Accepts scalars or arrays for t.
+    c = (1 - alpha_p) sqrt(2 / (pi m)) / X, so T(t) = T0 (1 + c sqrt(T0) t / 2)^(-2) (a Haff
+    law whose rate falls as 1/X). Units: energy. Accepts scalars or arrays for t.
     """
-    c = (1.0 - alpha_p * alpha_p) / (X * math.sqrt(2.0 * math.pi * m))
+    c = (1.0 - alpha_p) * math.sqrt(2.0 / (math.pi * m)) / X
     out = T0 * (1.0 + 0.5 * c * math.sqrt(T0) * np.asarray(t, dtype=float)) ** -2
     return float(out) if out.ndim == 0 else out
 

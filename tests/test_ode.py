@@ -500,7 +500,7 @@ def test_enskog_stops_when_a_chamber_jams_at_close_packing():
 
 def test_inelastic_piston_cools_elastic_gases_by_the_closed_form():
     """alpha = 1, fixed piston, faces 0.5 and 0.8: each gas follows T0 (1 + c sqrt(T0) t/2)^-2,
-    c = (1 - alpha_p^2) / (X sqrt(2 pi m)) (theory.piston_cooling_temperature), to 1e-8."""
+    c = (1 - alpha_p) sqrt(2 / (pi m)) / X (theory.piston_cooling_temperature), to 1e-8."""
     cfg = make(M="inf", alpha=1.0, alpha_p=[0.5, 0.8], N1=100, N2=40, T1=2.0, T2=0.5, x0=30.0,
                t_end=1e5)
     res, t, v, _ = run(cfg)
@@ -533,26 +533,32 @@ def test_inelastic_piston_energy_balance_and_extra_cooling(closure):
 
 @pytest.mark.parametrize("closure", ["ideal", "enskog"])
 def test_face_cooling_is_the_flux_times_the_loss(closure):
-    """zeta_i gains (1 - alpha_p,i^2) n_c Ly sqrt(T^3 / (2 pi m)) / (N_i T_i) with the contact
-    density n_c = F_i / (Ly T_i) (contact theorem); the flux-weighted mean loss per collision is
-    (1 - alpha_p^2) T (numerical quadrature of a 1D Maxwellian)."""
+    """zeta_i gains (1 - alpha_p,i) n_c Ly sqrt(2 T^3 / (pi m)) / (N_i T_i) with the contact
+    density n_c = F_i / (Ly T_i) (contact theorem). The rate from its parts, by quadrature of a
+    half-Maxwellian stream of density parameter n_h: flux J, loss per collision (1 - a^2) m u^2/2,
+    and n_h fixed by the face's pressure (1 + a) x (incoming momentum flux) = n_c T."""
     p0 = _params(closure)
     p = dataclasses.replace(p0, alpha_p=(0.6, 0.9))
     X1, T1, T2 = 30.0, 1.3, 0.4
     args = (X1, 100 - X1, X1 - p.s1, 100 - X1 - p.s2, T1, T2)
     F1, F2, *_, z1, z2 = ode._CLOSURES[closure](p, *args)
     *_, y1, y2 = ode._CLOSURES[closure](p0, *args)
-    for ap, F, T, N, dz in ((0.6, F1, T1, 100, z1 - y1), (0.9, F2, T2, 100, z2 - y2)):
-        W = (1 - ap**2) * (F / (50.0 * T)) * 50.0 * math.sqrt(T**3 / (2 * math.pi))
+    for ap, F, T, N, dz in ((0.6, F1, T1, 100, z1 - y1), (0.9, F2 - p.F_res, T2, 100, z2 - y2)):
+        W = (1 - ap) * (F / (50.0 * T)) * 50.0 * math.sqrt(2 * T**3 / math.pi)
         assert dz * N * T == pytest.approx(W, rel=1e-12)
-    # <(1 - a^2) m u^2 / 2> over the flux u f(u), u > 0, of a 1D Maxwellian at T = 1.3, m = 1
     from scipy.integrate import quad
 
-    f = lambda u: math.exp(-u * u / (2 * T1)) / math.sqrt(2 * math.pi * T1)
-    flux = quad(lambda u: u * f(u), 0, np.inf)[0]
-    loss = quad(lambda u: u * f(u) * 0.5 * u * u, 0, np.inf)[0]
-    assert loss / flux == pytest.approx(T1, rel=1e-10)
-    assert th.piston_face_loss_rate(0.6, 0.2, T1, 50.0) == pytest.approx((1 - 0.36) * 0.2 * 50.0 * loss, rel=1e-10)
+    a, T, n_c, Ly = 0.6, 1.3, 0.2, 50.0
+    f = lambda u: math.exp(-u * u / (2 * T)) / math.sqrt(2 * math.pi * T)  # m = 1
+    J = quad(lambda u: u * f(u), 0, np.inf)[0]  # per unit n_h
+    Pi = quad(lambda u: u * u * f(u), 0, np.inf)[0]
+    loss = quad(lambda u: u * f(u) * (1 - a * a) * 0.5 * u * u, 0, np.inf)[0]
+    n_h = n_c * T / ((1 + a) * Pi)
+    assert loss / J == pytest.approx((1 - a * a) * T, rel=1e-10)
+    assert th.piston_face_loss_rate(a, n_c, T, Ly) == pytest.approx(n_h * loss * Ly, rel=1e-10)
+    # first order in 1 - a: the naive rate (a full Maxwellian at the face, n_h = n_c)
+    naive = lambda a: (1 - a * a) * n_c * Ly * math.sqrt(T**3 / (2 * math.pi))
+    assert th.piston_face_loss_rate(0.999, n_c, T, Ly) == pytest.approx(naive(0.999), rel=1e-3)
 
 
 def test_elastic_piston_never_evaluates_the_face_term(monkeypatch):

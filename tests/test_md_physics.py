@@ -275,18 +275,19 @@ def test_deferred_crossings_follow_the_exact_trajectory(M, monkeypatch):
 @pytest.mark.timeout(600)
 def test_inelastic_piston_cooling_against_ode():
     """Elastic gases (alpha = 1) cooled only by a fixed piston with alpha_p = 0.9: the MD
-    ensemble's mean temperature (4 seeds, 200 disks, area fraction 0.079) follows the enskog
+    ensemble's mean temperature (12 seeds, 200 disks, area fraction 0.079) follows the enskog
     ODE (theory.piston_face_loss_rate at the contact density n Z) within 3 % over a tenfold
-    cooling (measured: within 1 %, 4 standard errors 1-2 %). The ideal closure (contact density
-    n, Z = 1.18 left out) is 26 % off there, and the naive rate (1 - alpha_p^2) n_c Ly
-    sqrt(T^3 / (2 pi m)) 5 % slower, about 10 % in T at the end: both would fail."""
+    cooling (measured: MD / ODE 0.999-1.015, standard errors 0.5-0.7 %). The ideal closure
+    (contact density n, Z = 1.18 left out) is 25 % off there, and the naive rate
+    (1 - alpha_p^2) n_c Ly sqrt(T^3 / (2 pi m)) 5 % slower, about 10 % in T at the end: both
+    would fail."""
     from piston_cli import ode
     from piston_cli.sampling import sample_times
 
     base = dict(N1=100, N2=100, alpha=1.0, M="inf", Lx=40.0, Ly=50.0, T1=1.0, T2=1.0,
                 t_end=1000.0, alpha_p=0.9, record={"dt": 100.0})
     rows = []
-    for seed in range(4):
+    for seed in range(12):
         res, w = run_in_memory(from_dict({**base, "seed": seed}))
         assert res.stop_reason == "t_end" and energy_drift(from_dict(base), w) < 1e-10
         rows.append(0.5 * (w["left/temperature"] + w["right/temperature"]))

@@ -220,7 +220,10 @@ INT_PARAMETERS = (
     (K.Q_N, lambda cfg: cfg.N1 + cfg.N2),
     (K.Q_N1, lambda cfg: cfg.N1),
     (K.Q_N2, lambda cfg: cfg.N2),
-    (K.Q_FIXED, lambda cfg: 1 if cfg.fixed_piston else 0),
+    # a fixed piston is a wall in the disks' predictions (hit_fixed_piston, inlined in the loop:
+    # elastic only); with an inelastic face it is run as a moving piston of infinite mass, whose
+    # contacts are the piston's own called event (_hit_piston), so the loop keeps its code
+    (K.Q_FIXED, lambda cfg: 1 if cfg.fixed_piston and cfg.piston_elastic else 0),
     (K.Q_STALL_EVENTS, lambda cfg: cfg.md.stall_events),
     (K.Q_SYNC_EVENTS, lambda cfg: sync_interval(cfg)),
     (K.Q_MAX_EVENTS, lambda cfg: _given(cfg.stop.max_events, -1)),
@@ -315,7 +318,9 @@ class Engine:
         self.D[:] = arrays["D"]
         self.G[:self.N, K.SIDE] = arrays["side"]
         self.perm[:] = arrays["perm"]
-        self.S[:] = arrays["S"]
+        # a checkpoint written before S_EPD existed has a shorter S: its piston was elastic, so
+        # the missing slots (energy dissipated on each face) are 0
+        self.S[:len(arrays["S"])] = arrays["S"]
         self.I[:] = arrays["I"]
 
     def set_grids(self) -> None:

@@ -15,9 +15,9 @@ from piston_cli.md.intrinsics import ux
 from piston_cli.md.jit import NO_NRT
 from piston_cli.md.layout import (CELL, CNT, ECNT, EPART, ETYPE, EV_NONE, EV_PDISK, EV_PWALL,
                                   EV_ZONE, INF, I_NZONE, I_PCNT, I_PCOLL, I_ZC0, I_ZC1, LNK, ND, NG,
-                                  P_ACC, P_DX, P_LX, P_M, P_MP, P_SIGMA, P_WX, P_ZONE, Q_FIXED, Q_N,
-                                  Q_NX, Q_NY, RX, SIDE, S_IMP1, S_IMP2, S_TP, S_V, S_X, S_XZ, TL,
-                                  TLAST, VX, P_ALPHAP, P_TC, S_EDISS, S_EPD)
+                                  P_ACC, P_ALPHAP, P_DX, P_LX, P_M, P_MP, P_SIGMA, P_TC, P_WX,
+                                  P_ZONE, Q_FIXED, Q_N, Q_NX, Q_NY, RX, SIDE, S_EDISS, S_EPD,
+                                  S_IMP1, S_IMP2, S_TP, S_V, S_X, S_XZ, TL, TLAST, VX)
 from piston_cli.md.rules import disk_piston, disk_piston_inelastic, gap_time
 
 
@@ -141,7 +141,8 @@ def piston_check(i, t, D, G, et, EI, P, Q, S, I):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _hit_piston(i, t, D, G, P, Q, S, I):
-    """Disk i hits the moving piston at time t (piston advanced to t)."""
+    """Disk i hits the moving piston at time t (piston advanced to t); also the fixed piston
+    (M = inf, V = 0) when a face is inelastic (see hit_fixed_piston)."""
     m = P[P_M]
     u = D[ux(i * ND + VX)]
     e0 = kinetic_energy(i, D, m)
@@ -171,44 +172,15 @@ def _hit_piston(i, t, D, G, P, Q, S, I):
 @njit(cache=True, inline="always", error_model="numpy")
 def hit_fixed_piston(i, t, D, G, P, S, I):
     """Disk i hits the fixed piston (M = inf) at time t: a reflection, its impulse booked on its
-    side's force. An inelastic face is the called hit_fixed_inelastic (this one is inlined in
-    the loop, which it keeps as small as before alpha_p existed)."""
-    if P[ux(P_ALPHAP + G[ux(i * NG + SIDE)])] != 1.0:
-        hit_fixed_inelastic(i, t, D, G, P, S, I)
-        return
+    side's force. Elastic faces only: a fixed piston with an inelastic face (alpha_p < 1) is run
+    as a moving piston of infinite mass (engine.INT_PARAMETERS, Q_FIXED = 0; _hit_piston), so
+    that this code, inlined in the event loop, is what it was before alpha_p existed."""
     u = D[ux(i * ND + VX)]
     D[ux(i * ND + VX)] = -u
     if G[ux(i * NG + SIDE)] == 0:
         S[S_IMP1] += 2.0 * P[P_M] * u
     else:
         S[S_IMP2] -= 2.0 * P[P_M] * u
-    I[I_PCOLL] += 1
-    D[ux(i * ND + CNT)] += 1.0
-    D[ux(i * ND + TLAST)] = t
-
-
-@njit(**NO_NRT)
-def hit_fixed_inelastic(i, t, D, G, P, S, I):
-    """Disk i hits an inelastic face of the fixed piston at time t: u' = -alpha_p u
-    (rules.disk_piston_inelastic, M = inf), the loss booked in the dissipated energy and its
-    face's share, the impulse on its side's force; elastic within tc of the disk's last
-    collision (TC model)."""
-    m = P[P_M]
-    s = G[ux(i * NG + SIDE)]
-    u = D[ux(i * ND + VX)]
-    e0 = kinetic_energy(i, D, m)
-    if t - D[ux(i * ND + TLAST)] < P[P_TC]:
-        u2 = -u
-    else:
-        u2, _, loss = disk_piston_inelastic(u, 0.0, m, INF, P[ux(P_ALPHAP + s)])
-        S[S_EDISS] += loss
-        S[ux(S_EPD + s)] += loss
-    D[ux(i * ND + VX)] = u2
-    add_kinetic_energy(i, kinetic_energy(i, D, m) - e0, G, S)
-    if s == 0:
-        S[S_IMP1] += m * (u - u2)
-    else:
-        S[S_IMP2] -= m * (u - u2)
     I[I_PCOLL] += 1
     D[ux(i * ND + CNT)] += 1.0
     D[ux(i * ND + TLAST)] = t

@@ -7,7 +7,7 @@ from __future__ import annotations
 from numba import njit
 
 from piston_cli.md.jit import NO_NRT
-from piston_cli.md.layout import (I_COLL, I_EVENTS, I_HAVE_PREV, I_NBUF, I_TC, ND, OI_COLL,
+from piston_cli.md.layout import (INF, I_COLL, I_EVENTS, I_HAVE_PREV, I_NBUF, I_TC, ND, OI_COLL,
                                   OI_EVENTS, OI_TC, O_ED, O_EP, O_F1, O_F2, O_KE, O_T1, O_T2, O_V,
                                   O_X, P_F2, P_LX, P_MP, P_TRATIO, P_WALL_DIST, Q_FIXED, Q_N, Q_N1,
                                   Q_N2, RX, RY, ST_TEMPERATURE_RATIO, ST_WALL_DISTANCE, S_EDISS,
@@ -35,7 +35,8 @@ def record_sample(t_abs, outt, out, outi, P, Q, S, I):
     out[k, O_F1] = f1
     out[k, O_F2] = f2 + P[P_F2]
     out[k, O_KE] = S[S_KE1] + S[S_KE2]
-    out[k, O_EP] = 0.0 if Q[Q_FIXED] != 0 else 0.5 * P[P_MP] * V * V
+    # M = inf with Q_FIXED = 0: a fixed piston with an inelastic face (V = 0, no energy)
+    out[k, O_EP] = 0.0 if (Q[Q_FIXED] != 0 or P[P_MP] == INF) else 0.5 * P[P_MP] * V * V
     out[k, O_ED] = S[S_EDISS]
     outi[k, OI_EVENTS] = I[I_EVENTS]
     outi[k, OI_COLL] = I[I_COLL]

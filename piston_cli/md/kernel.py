@@ -46,7 +46,9 @@ Design (after Smallenburg's EDMD; measurements in docs/performance.md):
   (the cell columns it can reach while it stays within ``P_ZONE`` of the zone centre), its
   leaving the zone, and its reaching a wall. Disk events never involve the moving piston. When V
   changes only the zone is re-scanned, not all N disks. A fixed piston (M = inf) is a wall in
-  the disks' own predictions and has no event. The piston's code (its event, its re-prediction,
+  the disks' own predictions and has no event; one with an inelastic face (``alpha_p`` < 1) is
+  run as a moving piston of infinite mass instead (V = 0, Q_FIXED = 0), so that the inelastic
+  rule stays out of the loop's inlined code. The piston's code (its event, its re-prediction,
   the check of a disk in its zone) is called from the loop, not inlined (``piston_event``): a
   piston event is rare, and its inlined copies were a third of the loop's compile.
 * Times are relative to a base time (``S_TBASE``, absolute) that is moved at sync points, so

@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 __all__ = [
     "reduced_mass",
     "flux_moments",
@@ -133,3 +135,20 @@ def equilibrium_position(N1: int, N2: int, Lx: float, Ly: float, sigma: float = 
     w /= np.trapezoid(w, x)
     mean = float(np.trapezoid(w * x, x))
     return mean, float(np.trapezoid(w * (x - mean) ** 2, x))
+
+
+def piston_face_loss_rate(alpha_p: float, n_contact, T, Ly: float, m: float = 1.0):
+    """Energy a gas loses per unit time through a piston face of restitution alpha_p.
+
+    (1 - alpha_p) n_c Ly sqrt(2 T^3 / (pi m)) (docs/theory.md, "An inelastic piston"): the
+    disks arrive as a half-Maxwellian at the gas's temperature T, of density parameter n_h
+    (flux n_h sqrt(T / (2 pi m)), momentum flux n_h T / 2), each losing on average
+    (1 - alpha_p^2) T; the face's pressure (1 + alpha_p) n_h T / 2 is the gas's pressure n_c T,
+    so n_h = 2 n_c / (1 + alpha_p). n_c is the density at contact: n for an ideal gas, and by
+    the contact theorem P / T = n Z for a dense one. A heavy piston (M >> m) at rest: the
+    reduced mass is taken as m. To first order in 1 - alpha_p it is the naive (1 - alpha_p^2)
+    n_c Ly sqrt(T^3 / (2 pi m)) (a full Maxwellian at the face, which breaks the momentum
+    balance there); at alpha_p = 0.5 the MD's rate is this one (docs/reproduction.md).
+    Units: energy / time. 0 for alpha_p = 1.
+    """
+    return (1.0 - alpha_p) * n_contact * Ly * np.sqrt(2.0 * np.asarray(T) ** 3 / (math.pi * m))

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from piston_cli import hard_disks
+from piston_cli.kinetics import piston_face_loss_rate  # noqa: F401 (re-exported; docs/theory.md 10)
 
 # scipy.optimize (brentq) is imported in the two root finders that use it: ~0.3 s of import that
 # the closed forms (gamma, Gamma, t0, eq. 9) do not need.
@@ -36,6 +37,8 @@ __all__ = [
     "Gamma_from_params",
     "t0",
     "symmetric_temperature",
+    "piston_face_loss_rate",
+    "piston_cooling_temperature",
     "cubic_residual",
     "cubic_roots",
     "complex_pair_threshold",
@@ -125,6 +128,22 @@ def symmetric_temperature(t, T0: float, gamma: float, Lx: float):
     """
     t = np.asarray(t, dtype=float)
     out = T0 * (1.0 + gamma * math.sqrt(T0) * t / Lx) ** -2
+    return float(out) if out.ndim == 0 else out
+
+
+# --------------------------------------------------------------------------------------------
+# An inelastic piston (docs/theory.md, "An inelastic piston")
+
+
+def piston_cooling_temperature(t, T0: float, alpha_p: float, X: float, m: float = 1.0):
+    """Elastic ideal gas in a chamber of length X cooled only by an inelastic fixed face.
+
+    N dT/dt = -piston_face_loss_rate(alpha_p, N / (X Ly), T, Ly, m) is dT/dt = -c T^(3/2) with
+    c = (1 - alpha_p) sqrt(2 / (pi m)) / X, so T(t) = T0 (1 + c sqrt(T0) t / 2)^(-2) (a Haff
+    law whose rate falls as 1/X). Units: energy. Accepts scalars or arrays for t.
+    """
+    c = (1.0 - alpha_p) * math.sqrt(2.0 / (math.pi * m)) / X
+    out = T0 * (1.0 + 0.5 * c * math.sqrt(T0) * np.asarray(t, dtype=float)) ** -2
     return float(out) if out.ndim == 0 else out
 
 

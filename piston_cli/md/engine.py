@@ -183,12 +183,18 @@ FLOAT_PARAMETERS = (
     (K.P_STALL_DT, lambda cfg: stall_window(cfg)),
     (K.P_WALL_DIST, lambda cfg: _given(cfg.stop.wall_distance, -1.0)),  # -1: no such stop
     (K.P_TRATIO, lambda cfg: _given(cfg.stop.temperature_ratio, -1.0)),
+    # restitution of disk-piston collisions on the left and right face (1: elastic, the paper)
+    (K.P_ALPHAP, lambda cfg: cfg.alpha_p[0]),
+    (K.P_ALPHAP + 1, lambda cfg: cfg.alpha_p[1]),
 )
 INT_PARAMETERS = (
     (K.Q_N, lambda cfg: cfg.N1 + cfg.N2),
     (K.Q_N1, lambda cfg: cfg.N1),
     (K.Q_N2, lambda cfg: cfg.N2),
-    (K.Q_FIXED, lambda cfg: 1 if cfg.fixed_piston else 0),
+    # a fixed piston is a wall in the disks' predictions (hit_fixed_piston, inlined in the loop:
+    # elastic only); with an inelastic face it is run as a moving piston of infinite mass, whose
+    # contacts are the piston's own called event (_hit_piston), so the loop keeps its code
+    (K.Q_FIXED, lambda cfg: 1 if cfg.fixed_piston and cfg.piston_elastic else 0),
     (K.Q_STALL_EVENTS, lambda cfg: cfg.md.stall_events),
     (K.Q_SYNC_EVENTS, lambda cfg: sync_interval(cfg)),
     (K.Q_MAX_EVENTS, lambda cfg: _given(cfg.stop.max_events, -1)),
@@ -282,7 +288,9 @@ class Engine:
         self.D[:] = arrays["D"]
         self.G[:self.N, K.SIDE] = arrays["side"]
         self.perm[:] = arrays["perm"]
-        self.S[:] = arrays["S"]
+        # a checkpoint written before S_EPD existed has a shorter S: its piston was elastic, so
+        # the missing slots (energy dissipated on each face) are 0
+        self.S[:len(arrays["S"])] = arrays["S"]
         self.I[:] = arrays["I"]
 
     def set_grids(self) -> None:
@@ -549,6 +557,7 @@ def _attrs(eng: Engine, writer, reason: str) -> None:
         md_t=eng.t_now,
         md_stop_reason=reason,
         md_cells=np.array([[int(eng.Q[K.Q_NX + s]), int(eng.Q[K.Q_NY + s])] for s in (0, 1)], np.int64),
+        md_piston_dissipated=np.array([float(eng.S[K.S_EPD + s]) for s in (0, 1)]),
     )
 
 

@@ -15,10 +15,10 @@ from piston_cli.md.intrinsics import ux
 from piston_cli.md.jit import NO_NRT
 from piston_cli.md.layout import (CELL, CNT, ECNT, EPART, ETYPE, EV_NONE, EV_PDISK, EV_PWALL,
                                   EV_ZONE, INF, I_NZONE, I_PCNT, I_PCOLL, I_ZC0, I_ZC1, LNK, ND, NG,
-                                  P_ACC, P_DX, P_LX, P_M, P_MP, P_SIGMA, P_WX, P_ZONE, Q_FIXED, Q_N,
-                                  Q_NX, Q_NY, RX, SIDE, S_IMP1, S_IMP2, S_TP, S_V, S_X, S_XZ, TL,
-                                  TLAST, VX)
-from piston_cli.md.rules import disk_piston, gap_time
+                                  P_ACC, P_ALPHAP, P_DX, P_LX, P_M, P_MP, P_SIGMA, P_TC, P_WX,
+                                  P_ZONE, Q_FIXED, Q_N, Q_NX, Q_NY, RX, SIDE, S_EDISS, S_EPD,
+                                  S_IMP1, S_IMP2, S_TP, S_V, S_X, S_XZ, TL, TLAST, VX)
+from piston_cli.md.rules import disk_piston, disk_piston_inelastic, gap_time
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -141,11 +141,21 @@ def piston_check(i, t, D, G, et, EI, P, Q, S, I):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _hit_piston(i, t, D, G, P, Q, S, I):
-    """Disk i hits the moving piston at time t (piston advanced to t)."""
+    """Disk i hits the moving piston at time t (piston advanced to t); also the fixed piston
+    (M = inf, V = 0) when a face is inelastic (see hit_fixed_piston)."""
     m = P[P_M]
     u = D[ux(i * ND + VX)]
     e0 = kinetic_energy(i, D, m)
-    u2, V2 = disk_piston(u, S[S_V], m, P[P_MP])
+    s = G[ux(i * NG + SIDE)]
+    ap = P[ux(P_ALPHAP + s)]
+    # an elastic face (or the TC model, rules.disk_piston_inelastic) keeps the elastic rule's
+    # own formula: alpha_p = 1 gives the paper's trajectories bit for bit
+    if ap == 1.0 or t - D[ux(i * ND + TLAST)] < P[P_TC]:
+        u2, V2 = disk_piston(u, S[S_V], m, P[P_MP])
+    else:
+        u2, V2, loss = disk_piston_inelastic(u, S[S_V], m, P[P_MP], ap)
+        S[S_EDISS] += loss
+        S[ux(S_EPD + s)] += loss
     D[ux(i * ND + VX)] = u2
     S[S_V] = V2
     add_kinetic_energy(i, kinetic_energy(i, D, m) - e0, G, S)
@@ -162,7 +172,9 @@ def _hit_piston(i, t, D, G, P, Q, S, I):
 @njit(cache=True, inline="always", error_model="numpy")
 def hit_fixed_piston(i, t, D, G, P, S, I):
     """Disk i hits the fixed piston (M = inf) at time t: a reflection, its impulse booked on its
-    side's force."""
+    side's force. Elastic faces only: a fixed piston with an inelastic face (alpha_p < 1) is run
+    as a moving piston of infinite mass (engine.INT_PARAMETERS, Q_FIXED = 0; _hit_piston), so
+    that this code, inlined in the event loop, is what it was before alpha_p existed."""
     u = D[ux(i * ND + VX)]
     D[ux(i * ND + VX)] = -u
     if G[ux(i * NG + SIDE)] == 0:

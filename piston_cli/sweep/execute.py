@@ -206,8 +206,16 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
         terminated.append(signum)
         raise KeyboardInterrupt
 
+    def on_int(signum, frame):
+        raise KeyboardInterrupt
+
+    old_int = None
     try:
         old_term = signal.signal(signal.SIGTERM, on_term)
+        # as a run does (runner._signals_to): Ctrl-C stops the sweep even when it was started
+        # with SIGINT ignored (a background job of a non-interactive shell), where Python
+        # installs no KeyboardInterrupt of its own
+        old_int = signal.signal(signal.SIGINT, on_int)
     except ValueError:  # not the main thread
         old_term = None
     pool = LocalPool(executor)
@@ -256,6 +264,8 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
+        if old_int is not None:
+            signal.signal(signal.SIGINT, old_int)
         pool.close()
         prog.show(index.counts(), 0, force=True)
         prog.close()

@@ -22,7 +22,28 @@ def _fmt_seconds(s: float) -> str:
     return f"{h}:{m:02d}:{sec:02d}" if h else f"{m:02d}:{sec:02d}"
 
 
-class ProgressBar:
+class _LineBar:
+    """A bar redrawn in place on one line of ``stream``; the newline comes at :meth:`close`."""
+
+    width = 24
+
+    def _bar(self, frac: float) -> str:
+        filled = int(round(frac * self.width))
+        return "#" * filled + "-" * (self.width - filled)
+
+    def _draw(self, line: str) -> None:
+        self.stream.write(line)
+        self.stream.flush()
+        self._drawn = True
+
+    def close(self) -> None:
+        if self._drawn:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._drawn = False
+
+
+class ProgressBar(_LineBar):
     """Callable progress sink for :class:`~piston_cli.runtime.RunControl`."""
 
     def __init__(self, t_end: float, label: str = "", stream=None, min_interval: float = 0.2):
@@ -48,9 +69,7 @@ class ProgressBar:
         frac = self.fraction(t)
         elapsed = now - self.start
         eta = elapsed * (1.0 - frac) / frac if frac > 1e-9 else math.inf
-        width = 24
-        filled = int(round(frac * width))
-        bar = "#" * filled + "-" * (width - filled)
+        bar = self._bar(frac)
         extra = ""
         if "collisions_per_second" in info:
             extra = f"  {info['collisions_per_second'] / 1e6:5.2f} M coll/s  {info.get('collisions', 0):,} coll"
@@ -60,18 +79,10 @@ class ProgressBar:
             f"\r{self.label}[{bar}] t = {t:10.4g} / {self.t_end:.3g}{extra}  "
             f"elapsed {_fmt_seconds(elapsed)}  ETA {_fmt_seconds(eta)} "
         )
-        self.stream.write(line)
-        self.stream.flush()
-        self._drawn = True
-
-    def close(self) -> None:
-        if self._drawn:
-            self.stream.write("\n")
-            self.stream.flush()
-            self._drawn = False
+        self._draw(line)
 
 
-class CountBar:
+class CountBar(_LineBar):
     """A one-line bar over a count of items (frames of a movie or an export): done / total, rate,
     ETA; redrawn at most every ``min_interval`` seconds, and at the end."""
 
@@ -95,17 +106,6 @@ class CountBar:
         frac = min(1.0, done / self.total)
         elapsed = now - self.start
         eta = elapsed * (1.0 - frac) / frac if frac > 0 else math.inf
-        width = 24
-        filled = int(round(frac * width))
-        bar = "#" * filled + "-" * (width - filled)
         rate = done / elapsed if elapsed > 0 else 0.0
-        self.stream.write(f"\r{self.label}[{bar}] {done} / {self.total} {self.unit}  {rate:5.1f}/s  "
-                          f"elapsed {_fmt_seconds(elapsed)}  ETA {_fmt_seconds(eta)} ")
-        self.stream.flush()
-        self._drawn = True
-
-    def close(self) -> None:
-        if self._drawn:
-            self.stream.write("\n")
-            self.stream.flush()
-            self._drawn = False
+        self._draw(f"\r{self.label}[{self._bar(frac)}] {done} / {self.total} {self.unit}  {rate:5.1f}/s  "
+                   f"elapsed {_fmt_seconds(elapsed)}  ETA {_fmt_seconds(eta)} ")

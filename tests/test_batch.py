@@ -13,9 +13,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
-from piston_cli.cli import main
+from cli_in import invoke  # tests/cli_in.py
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,13 +50,6 @@ per_decade = 20
 """
 
 
-def invoke(cwd, *args):
-    old = os.getcwd()
-    try:
-        os.chdir(cwd)
-        return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
-    finally:
-        os.chdir(old)
 
 
 def final(path):

@@ -11,23 +11,8 @@ from scipy.integrate import solve_ivp
 
 from piston_cli import config, kinetics, langevin, ode
 from piston_cli.cli import main
+from piston_cli.md.sink import MemoryWriter
 from piston_cli.sampling import sample_times
-
-
-class Sink:
-    def __init__(self):
-        self.t, self.o, self.attrs = [], {}, {}
-
-    def append(self, t, obs):
-        self.t.append(np.asarray(t))
-        for k, v in obs.items():
-            self.o.setdefault(k, []).append(np.asarray(v))
-
-    def set_attrs(self, **a):
-        self.attrs.update(a)
-
-    def series(self):
-        return np.concatenate(self.t), {k: np.concatenate(v) for k, v in self.o.items()}
 
 
 def _cfg(**kw):
@@ -42,10 +27,10 @@ def _cfg(**kw):
 
 
 def _run(cfg, times=None):
-    s = Sink()
+    s = MemoryWriter()
     times = sample_times(cfg.record, cfg.t_end, 0.0) if times is None else times
     r = langevin.run_langevin(cfg, times, s)
-    return r, *s.series(), s.attrs
+    return r, s.time, {k: s[k] for k in s.values}, s.attrs
 
 
 def test_jitted_closure_is_the_ode_closure():

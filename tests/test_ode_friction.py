@@ -7,23 +7,8 @@ import numpy as np
 import pytest
 
 from piston_cli import config, ode
+from piston_cli.md.sink import MemoryWriter
 from piston_cli.sampling import sample_times
-
-
-class Sink:
-    def __init__(self):
-        self.t, self.o, self.attrs = [], {}, {}
-
-    def append(self, t, obs):
-        self.t.append(np.asarray(t))
-        for k, v in obs.items():
-            self.o.setdefault(k, []).append(np.asarray(v))
-
-    def set_attrs(self, **a):
-        self.attrs.update(a)
-
-    def series(self):
-        return np.concatenate(self.t), {k: np.concatenate(v) for k, v in self.o.items()}
 
 
 def _cfg(**kw):
@@ -34,9 +19,9 @@ def _cfg(**kw):
 
 
 def _run(cfg):
-    s = Sink()
+    s = MemoryWriter()
     r = ode.run_ode(cfg, sample_times(cfg.record, cfg.t_end, cfg.t_start), s)
-    return r, *s.series()
+    return r, s.time, {k: s[k] for k in s.values}
 
 
 @pytest.mark.timeout(120)

@@ -10,22 +10,14 @@ from pathlib import Path
 
 import h5py
 import pytest
-from click.testing import CliRunner
 
 from piston_cli import scenes
-from piston_cli.cli import main
+from cli_in import invoke  # tests/cli_in.py
 from piston_cli.config import config_hash, load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def invoke(cwd, *args):
-    old = os.getcwd()
-    try:
-        os.chdir(cwd)
-        return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
-    finally:
-        os.chdir(old)
 
 
 def test_every_figure_scene_is_packaged():

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
-import subprocess
-import sys
 
-import pytest
 
 from piston_cli.md import jit_cache
 
@@ -29,15 +26,11 @@ def test_the_key_changes_with_any_source_of_md(tmp_path):
         assert jit_cache.source_key(copy) == key
 
 
-@pytest.mark.timeout(900)
-def test_kernels_are_cached_in_the_keyed_directory(tmp_path):
+def test_kernels_are_cached_in_the_keyed_directory(cold_cache_run):
     """A run with NUMBA_CACHE_DIR set caches the event loop below that directory, in the
     directory named by the key, and marks it compiled there."""
-    code = ("from piston_cli.config import from_dict; from piston_cli.md.sink import run_in_memory; "
-            "run_in_memory(from_dict(dict(N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0, "
-            "T2=1.0, t_end=5.0)))")
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), GRANPISTON_PRECOMPILE="0")
-    subprocess.run([sys.executable, "-c", code], env=env, check=True, timeout=850)
+    tmp_path, proc = cold_cache_run
+    assert proc.returncode == 0, proc.stderr
     keyed = tmp_path / f"{jit_cache.PREFIX}{jit_cache.source_key()}"
     assert list(keyed.rglob("loop.run_block-*.nbi")), sorted(p.name for p in tmp_path.rglob("*"))[:20]
     assert (keyed / "run_block.ready").exists()

@@ -4,7 +4,6 @@ import json
 import os
 import subprocess
 import sys
-import textwrap
 import types
 
 import pytest
@@ -72,31 +71,10 @@ def test_start_does_nothing_when_the_loop_is_here_or_turned_off(monkeypatch):
     assert precompile._pending == {}
 
 
-_COLD_RUN = textwrap.dedent(
-    """
-    import json
-    from piston_cli.config import from_dict
-    from piston_cli.md import kernel as K
-    from piston_cli.md.sink import run_in_memory
-    r = run_in_memory(from_dict(dict(N1=20, N2=20, alpha=0.95, M=20.0, Lx=20.0, Ly=10.0, T1=1.0,
-                                     T2=1.0, t_end=20.0, seed=3)))[0]
-    import gc
-    from piston_cli.md import engine, precompile
-    st = K.run_block.stats
-    print(json.dumps(dict(hits=sum(st.cache_hits.values()), misses=sum(st.cache_misses.values()),
-                          collisions=r.collisions, gc=gc.isenabled(),
-                          predict=[str(s) for s in K.predict_call.signatures],
-                          predict_child=str(precompile.predict_call_types(engine.example_loop_args())))))
-    """
-)
-
-
-def test_cold_run_loads_the_loop_compiled_by_the_second_process(tmp_path):
+def test_cold_run_loads_the_loop_compiled_by_the_second_process(cold_cache_run):
     """The promise itself: a run on an empty cache gets its event loop from the cache (a hit, no
     compile of its own), written there by the second process, and runs as before."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
-    env.pop("GRANPISTON_PRECOMPILE", None)
-    p = subprocess.run([sys.executable, "-c", _COLD_RUN], env=env, capture_output=True, text=True)
+    tmp_path, p = cold_cache_run
     assert p.returncode == 0, p.stderr
     assert p.stderr == ""
     got = json.loads(p.stdout)

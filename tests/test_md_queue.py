@@ -5,6 +5,8 @@ either direction, including updates whose et changed while another particle of t
 was updated first (the piston's pending event in the loop's tail).
 """
 
+import functools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -272,14 +274,9 @@ def test_unsigned_index_reads_and_writes_the_same_elements_without_wrap_around()
     assert at(buf[8:], -1) == (15.0, 7.0)
 
 
-@settings(max_examples=300, deadline=None)
-@given(st.sampled_from([16, 32]).flatmap(lambda n: st.lists(
-           st.sampled_from([0.0, -1.5, 2.0, 3.0, 1e-300, 7.25, np.inf]), min_size=n, max_size=n)),
-       st.integers(0, 8))
-def test_first_min_is_the_first_minimum(values, offset):
-    """first_min16(A, k) and first_min32 are (argmin, min) of A[k : k + 16] (32), the first
-    position on a tie (values drawn from a few, so ties are common; inf included), at any
-    offset into the array."""
+@functools.cache
+def _first_min_kernels():
+    """Jitted callers of first_min16 and first_min32, compiled once for all examples."""
     from numba import njit
 
     from piston_cli.md.intrinsics import first_min16, first_min32
@@ -292,6 +289,18 @@ def test_first_min_is_the_first_minimum(values, offset):
     def f32(A, k):
         return first_min32(A, k)
 
+    return f16, f32
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from([16, 32]).flatmap(lambda n: st.lists(
+           st.sampled_from([0.0, -1.5, 2.0, 3.0, 1e-300, 7.25, np.inf]), min_size=n, max_size=n)),
+       st.integers(0, 8))
+def test_first_min_is_the_first_minimum(values, offset):
+    """first_min16(A, k) and first_min32 are (argmin, min) of A[k : k + 16] (32), the first
+    position on a tie (values drawn from a few, so ties are common; inf included), at any
+    offset into the array."""
+    f16, f32 = _first_min_kernels()
     n = len(values)
     A = np.full(offset + n + 3, -7.0)  # smaller values outside the window must not count
     A[offset:offset + n] = values

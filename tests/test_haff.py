@@ -93,6 +93,16 @@ def test_structure_factor_kmin():
     assert haff.structure_factor_kmin(band, *box) > 40.0
 
 
+def test_flow_energy_fraction():
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(0.0, 50.0, (4000, 2))
+    thermal = rng.normal(0.0, 1.0, (4000, 2))
+    assert haff.flow_energy_fraction(xy, thermal, (0, 50), (0, 50), (4, 4)) == pytest.approx(16 / 4000, rel=0.3)
+    vortex = np.column_stack([-(xy[:, 1] - 25.0), xy[:, 0] - 25.0]) * 0.01
+    assert haff.flow_energy_fraction(xy, vortex, (0, 50), (0, 50), (25, 25)) > 0.99
+    assert haff.flow_energy_fraction(xy, vortex + thermal, (0, 50), (0, 50), (4, 4)) < 0.1
+
+
 def test_shear_mode_criterion_dilute_disks():
     """Elastic limit: eta -> eta_0 = sqrt(m T/pi)/(2 sigma), k_perp^2 -> pi (1 - alpha^2) n^2 sigma^2."""
     eta0 = math.sqrt(1.0 / math.pi) / 2.0

@@ -37,6 +37,7 @@ __all__ = [
     "bootstrap_onset",
     "occupancy_variance_ratio",
     "structure_factor_kmin",
+    "flow_energy_fraction",
     "shear_viscosity_dilute",
     "shear_mode_kperp",
     "shear_critical_length",
@@ -158,6 +159,24 @@ def structure_factor_kmin(xy, x_range, y_range) -> float:
         k = 2.0 * math.pi / (hi - lo)
         s.append(abs(np.exp(1j * k * (xy[:, c] - lo)).sum()) ** 2 / len(xy))
     return float(np.mean(s))
+
+
+def flow_energy_fraction(xy, v, x_range, y_range, cells) -> float:
+    """Share of the kinetic energy held by the coarse-grained flow: sum over cells of
+    N_c |u_c|^2 / 2 (u_c the mean velocity of the cell's disks) over sum |v|^2 / 2 (equal masses).
+    About K/N for K cells of independent thermal velocities; 1 for a flow without spread."""
+    xy = np.asarray(xy, float)
+    v = np.asarray(v, float)
+    nx, ny = cells
+    ix = np.clip(((xy[:, 0] - x_range[0]) / (x_range[1] - x_range[0]) * nx).astype(int), 0, nx - 1)
+    iy = np.clip(((xy[:, 1] - y_range[0]) / (y_range[1] - y_range[0]) * ny).astype(int), 0, ny - 1)
+    c = ix * ny + iy
+    cnt = np.bincount(c, minlength=nx * ny)
+    px = np.bincount(c, v[:, 0], nx * ny)
+    py = np.bincount(c, v[:, 1], nx * ny)
+    full = cnt > 0
+    flow = np.sum((px[full] ** 2 + py[full] ** 2) / cnt[full])
+    return float(flow / np.sum(v * v))
 
 
 # --------------------------------------------------------------------------------------------

@@ -20,6 +20,7 @@ import argparse
 import math
 import subprocess
 import sys
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -92,10 +93,8 @@ def load_case(d: Path):
         return None
     n = min(len(r.time) for _, r in runs)
     t = runs[0][1].time[:n]
-    cfg = runs[0][1].attrs
     R, tau, snaps = [], [], []
     for f, r in runs:
-        import tomllib
         c = tomllib.loads(r.attrs["config"])
         N, alpha = c["N1"], c["alpha"]
         t0 = haff.haff_t0(N / (c["Lx"] / 2 * c["Ly"]), alpha, 1.0)
@@ -105,10 +104,8 @@ def load_case(d: Path):
         tau_run = haff.collisions_per_disk(r.obs["collisions"][:n], 2 * N)
         tau += [tau_run, tau_run]
         with h5py.File(f) as h:
-            snaps.append((h["particles/disks/position/time"][:], h["particles/disks/position/value"],
+            snaps.append((h["particles/disks/position/time"][:], h["particles/disks/position/value"][:],
                           h["particles/disks/species"][:], c))
-            snaps[-1] = (snaps[-1][0], snaps[-1][1][:], snaps[-1][2], c)
-    del cfg
     return t, np.array(R), np.array(tau), snaps
 
 
@@ -159,6 +156,7 @@ def analyse(data: Path):
                            tau_band=np.percentile(_tau_at(boot, t, tau_mean), (16, 84)))
             row["inhom"] = inhomogeneity(snaps, o.time if o is not None else t[-1])
             row["inhom0"] = inhomogeneity(snaps, t[1])
+            row["inhom_end"] = inhomogeneity(snaps, t[-1])
             row["ratio_end"] = float(R[:, -1].mean())
             row["max_dev"] = float(np.max(np.abs(R.mean(axis=0) - 1.0)))
             row["scatter"] = float(np.std(R[:, len(t) // 2:], axis=0, ddof=1).mean())
@@ -196,18 +194,20 @@ def flow_table(data: Path) -> None:
         n = min(map(len, frac))
         tau_m = np.mean([x[:n] for x in taus], axis=0)
         fr = np.mean([x[:n] for x in frac], axis=0)
+        # the snapshots nearest to these collisions per disk
+        ks = sorted({int(np.argmin(np.abs(tau_m - x))) for x in (0, 10, 20, 30, 50, 100, 200, 500, tau_m[-1])})
         print(f"\nflow share of the kinetic energy, alpha = {alpha}, {size.side:.0f}x{size.side:.0f} chambers "
               f"({len(frac)} runs, {cells[0]}x{cells[1]} cells; thermal floor ~{cells[0] * cells[1] / size.N:.3f}):")
-        print("| collisions per disk | " + " | ".join(f"{x:.0f}" for x in tau_m[1::max(1, n // 12)]) + " |")
-        print("|---|" + "---|" * len(tau_m[1::max(1, n // 12)]))
-        print("| flow / total | " + " | ".join(f"{x:.3f}" for x in fr[1::max(1, n // 12)]) + " |")
+        print("| collisions per disk | " + " | ".join(f"{tau_m[k]:.0f}" for k in ks) + " |")
+        print("|---|" + "---|" * len(ks))
+        print("| flow / total | " + " | ".join(f"{fr[k]:.3f}" for k in ks) + " |")
 
 
 def print_table(rows) -> None:
     print("| alpha | chamber | N | runs | onset t [16-84 %] | collisions/disk at onset [16-84 %] "
           "| per chamber: collisions/disk at its onset [16, 50, 84 %] (else: std of T/T_Haff) | direction | var/Poisson at onset (t = 1) "
-          "| S(k_min) at onset | L/L_c | k_box/k_perp | max dev. | <T/T_Haff> at end (tau) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| S(k_min) at onset | var/Poisson, S(k_min) at end | L/L_c | k_box/k_perp | max dev. | <T/T_Haff> at end (tau) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         box = f"{r['L']:.0f}x{r['L']:.0f}"
         v, s = r["inhom"]
@@ -229,7 +229,7 @@ def print_table(rows) -> None:
         else:
             each = f"none; scatter ± {r['scatter']:.2f}"
         print(f"| {r['alpha']} | {box} | {r['N']} | {r['runs']} | {on} | {tau_on} | {each} | {dr} "
-              f"| {v:.2f} ({v0:.2f}) {at} | {s:.1f} | {r['L_Lc']:.2f} | {r['kbox_kperp']:.2f} "
+              f"| {v:.2f} ({v0:.2f}) {at} | {s:.1f} | {r['inhom_end'][0]:.1f}, {r['inhom_end'][1]:.0f} | {r['L_Lc']:.2f} | {r['kbox_kperp']:.2f} "
               f"| {100 * r['max_dev']:.0f} % | {r['ratio_end']:.2f} ({r['tau_end']:.0f}) |")
 
 
@@ -251,11 +251,15 @@ def figure(rows, path: Path) -> None:
     for lev in (0.9, 1.1):
         ax.axhline(lev, color="0.6", lw=0.6)
     ax.set_xscale("log")
+    ax.set_yscale("log")
     ax.set_xlim(1, None)
-    ax.set_ylim(0.8, 3.0)
+    ax.set_ylim(0.8, 6.0)
+    ax.set_yticks([0.9, 1.0, 1.1, 1.5, 2, 3, 4, 5])
+    ax.set_yticklabels(["0.9", "1", "1.1", "1.5", "2", "3", "4", "5"])
+    ax.minorticks_off()
     ax.set_xlabel("collisions per disk τ")
     ax.set_ylabel("⟨T⟩ / T_Haff")
-    ax.legend(ncol=5, fontsize=7, loc="upper left")
+    ax.legend(ncol=1, fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0))
     ax.set_title("ensemble mean over chambers (fixed piston, n = 0.04): dotted 50², dashed 100², "
                  "solid 200² chambers; grey: ±10 %", fontsize=9)
     if show is not None:
@@ -269,8 +273,8 @@ def figure(rows, path: Path) -> None:
             a = fig.add_subplot(gs[0, j])
             xy = pos[k][species == 0]
             a.scatter(xy[:, 0], xy[:, 1], s=0.6 if show["N"] > 1000 else 2.0, c="k", lw=0)
-            v, _ = haff.occupancy_variance_ratio(xy, (0.0, side), (0.0, c["Ly"]),
-                                                 (round(side / CELL), round(c["Ly"] / CELL))), None
+            v = haff.occupancy_variance_ratio(xy, (0.0, side), (0.0, c["Ly"]),
+                                              (round(side / CELL), round(c["Ly"] / CELL)))
             a.set_xlim(0, side), a.set_ylim(0, c["Ly"]), a.set_aspect("equal")
             a.set_xticks([]), a.set_yticks([])
             a.set_title(f"τ = {tau_snap[k]:.0f}: var/Poisson {v:.1f}", fontsize=9)

@@ -67,9 +67,13 @@ def test_bootstrap_onset_of_noisy_runs():
     t = np.logspace(0, 6, 301)
     clean = 1.0 + 0.2 * np.clip(np.log10(t) - 3.0, 0.0, None)
     runs = clean + rng.normal(0.0, 0.02, (16, t.size))
-    o, err, missing = haff.bootstrap_onset(t, runs, n_boot=200)
+    o, times, missing = haff.bootstrap_onset(t, runs, n_boot=200)
     assert o.direction == 1 and abs(math.log10(o.time) - 3.5) < 0.1
-    assert 0.0 < err < o.time and missing == 0.0
+    assert len(times) == 200 and missing == 0.0 and 0.0 < np.std(np.log10(times)) < 0.1
+    each = haff.chamber_onsets(t, runs)
+    lg = np.log10([e.time for e in each])  # one noisy chamber crosses the level within ~0.1/slope
+    assert len(each) == 16 and np.all(np.abs(lg - 3.5) < 0.6) and abs(np.median(lg) - 3.5) < 0.15
+    assert haff.chamber_onsets(t, np.ones((3, t.size))) == [None, None, None]
 
 
 def test_occupancy_variance_ratio_uniform_lattice_and_cluster():

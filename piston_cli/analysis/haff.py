@@ -35,6 +35,7 @@ __all__ = [
     "collisions_per_disk",
     "onset",
     "bootstrap_onset",
+    "chamber_onsets",
     "occupancy_variance_ratio",
     "structure_factor_kmin",
     "flow_energy_fraction",
@@ -119,8 +120,8 @@ def onset(t, ratio, threshold: float = DEFAULT_THRESHOLD) -> Onset | None:
 def bootstrap_onset(t, ratios, threshold: float = DEFAULT_THRESHOLD, n_boot: int = 1000,
                     seed: int = 0):
     """Onset of the ensemble mean of ratios (rows: independent chambers, columns: t) and its
-    bootstrap error (resampling the rows). Returns (onset of the mean or None, standard
-    deviation of the bootstrap onset times, fraction of resamples whose mean never departs)."""
+    bootstrap distribution (resampling the rows). Returns (onset of the mean or None, the onset
+    times of the resampled means that depart, fraction of resamples whose mean never departs)."""
     R = np.atleast_2d(np.asarray(ratios, float))
     o = onset(t, R.mean(axis=0), threshold)
     rng = np.random.default_rng(seed)
@@ -129,9 +130,13 @@ def bootstrap_onset(t, ratios, threshold: float = DEFAULT_THRESHOLD, n_boot: int
         ob = onset(t, R[rng.integers(0, len(R), len(R))].mean(axis=0), threshold)
         if ob is not None:
             times.append(ob.time)
-    missing = 1.0 - len(times) / n_boot
-    err = float(np.std(times, ddof=1)) if len(times) > 1 else math.nan
-    return o, err, missing
+    return o, np.array(times), 1.0 - len(times) / n_boot
+
+
+def chamber_onsets(t, ratios, threshold: float = DEFAULT_THRESHOLD) -> list[Onset | None]:
+    """The onset of each chamber's own T/T_Haff (rows of ratios): their spread is the
+    run-to-run scatter of the onset."""
+    return [onset(t, r, threshold) for r in np.atleast_2d(np.asarray(ratios, float))]
 
 
 # --------------------------------------------------------------------------------------------

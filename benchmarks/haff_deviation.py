@@ -59,8 +59,9 @@ FLOW_CELL = 25.0       # 25 disks per cell: the thermal floor of the flow share 
 
 def sweep_command(data: Path, size: Size, alpha: float, velocities: int = 0) -> list[str]:
     """The sweep of one (size, alpha): log-spaced samples every ~2 collisions per disk,
-    snapshots every ~10, to tau_max; KE re-summed every 4 N events (md.sync_events), since
-    T falls by up to 1e-130 and the running sum alone would keep only T ~ 1e-15."""
+    snapshots every ~10, to tau_max. The kinetic energy is re-summed every 8 N events
+    (md.sync_events; N disks per chamber): T falls to ~1e-67, and the running sum alone keeps
+    T only down to ~1e-15 of its start."""
     t0 = haff.haff_t0(DENSITY, alpha, 1.0)
     tau_max = TAU_MAX.get(alpha, TAU_DEFAULT)
     t_end = t0 * math.expm1(tau_max * (1.0 - alpha * alpha) / 4.0)

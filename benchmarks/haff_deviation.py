@@ -145,7 +145,8 @@ def analyse(data: Path):
             Lc = haff.shear_critical_length(DENSITY, alpha)
             kb = haff.box_shear_k(size.side, size.side) / haff.shear_mode_kperp(DENSITY, alpha)
             row = dict(size=size.name, N=size.N, alpha=alpha, runs=len(R) // 2, L=size.side,
-                       L_Lc=size.side / Lc, kbox_kperp=kb, tau_end=float(tau_mean[-1]),
+                       L_Lc=size.side / Lc, kbox_kperp=kb, estimate=haff.onset_estimate(size.N, alpha, kb),
+                       tau_end=float(tau_mean[-1]),
                        t_end=float(t[-1]), t=t, R=R, tau=tau, snaps=snaps, missing=missing,
                        n_each=len(each), chambers=len(R), onset=None, direction=0)
             if each:
@@ -207,8 +208,8 @@ def flow_table(data: Path) -> None:
 def print_table(rows) -> None:
     print("| alpha | chamber | N | runs | onset t [16-84 %] | collisions/disk at onset [16-84 %] "
           "| per chamber: collisions/disk at its onset [16, 50, 84 %] (else: std of T/T_Haff) | direction | var/Poisson at onset (t = 1) "
-          "| S(k_min) at onset | var/Poisson, S(k_min) at end | L/L_c | k_box/k_perp | max dev. | <T/T_Haff> at end (tau) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| S(k_min) at onset | var/Poisson, S(k_min) at end | L/L_c | k_box/k_perp | estimated onset tau | max dev. | <T/T_Haff> at end (tau) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         box = f"{r['L']:.0f}x{r['L']:.0f}"
         v, s = r["inhom"]
@@ -230,7 +231,8 @@ def print_table(rows) -> None:
         else:
             each = f"none; scatter ± {r['scatter']:.2f}"
         print(f"| {r['alpha']} | {box} | {r['N']} | {r['runs']} | {on} | {tau_on} | {each} | {dr} "
-              f"| {v:.2f} ({v0:.2f}) {at} | {s:.1f} | {r['inhom_end'][0]:.1f}, {r['inhom_end'][1]:.0f} | {r['L_Lc']:.2f} | {r['kbox_kperp']:.2f} "
+              f"| {v:.2f} ({v0:.2f}) {at} | {s:.1f} | {r['inhom_end'][0]:.1f}, {r['inhom_end'][1]:.0f} | {r['L_Lc']:.2f} "
+              f"| {r['kbox_kperp']:.2f} | {r['estimate']:.0f} "
               f"| {100 * r['max_dev']:.0f} % | {r['ratio_end']:.2f} ({r['tau_end']:.0f}) |")
 
 

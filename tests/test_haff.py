@@ -120,3 +120,15 @@ def test_shear_mode_criterion_dilute_disks():
     assert haff.shear_critical_length(n, 0.7) == pytest.approx(2 * math.pi / math.sqrt(k2), rel=1e-13)
     assert haff.shear_critical_length(n, 1.0) == math.inf
     assert haff.box_shear_k(50.0, 50.0) == pytest.approx(math.sqrt(2) * math.pi / 50.0, rel=1e-15)
+
+
+def test_shear_growth_and_onset_estimate():
+    """lambda = (zeta/2 - (eta_s/(m n)) k^2) / nu, from its parts."""
+    n, alpha, k = 0.04, 0.7, 0.03
+    zeta = haff.haff_cooling_rate(n, alpha, 1.0) / hard_disks.contact_value(hard_disks.area_fraction(n))
+    nu = 2 * n * math.sqrt(math.pi)  # dilute collision frequency at T = 1
+    lam = (zeta / 2 - haff.shear_viscosity_dilute(n, alpha, 1.0) / n * k * k) / nu
+    kr = k / haff.shear_mode_kperp(n, alpha)
+    assert haff.shear_growth_per_collision(alpha, kr) == pytest.approx(lam, rel=1e-12)
+    assert haff.onset_estimate(1600, alpha, kr) == pytest.approx(math.log(160) / (2 * lam), rel=1e-12)
+    assert haff.onset_estimate(1600, alpha, 1.0) == math.inf

@@ -43,6 +43,8 @@ __all__ = [
     "shear_mode_kperp",
     "shear_critical_length",
     "box_shear_k",
+    "shear_growth_per_collision",
+    "onset_estimate",
 ]
 
 #: Departure of T / T_Haff from 1 that counts as the onset (10 %).
@@ -219,3 +221,17 @@ def box_shear_k(Lx: float, Ly: float) -> float:
     walls: stream function sin(pi x/Lx) sin(pi y/Ly), k = pi sqrt(1/Lx^2 + 1/Ly^2). The box is
     linearly unstable when this k < k_perp."""
     return math.pi * math.sqrt(1.0 / Lx**2 + 1.0 / Ly**2)
+
+
+def shear_growth_per_collision(alpha: float, k_ratio: float) -> float:
+    """Growth rate per collision per disk of a shear mode's amplitude relative to the thermal
+    speed, lambda = ((1 - alpha^2)/4)(1 - k_ratio^2), k_ratio = k / k_perp: (zeta/2 - eta_s k^2 /
+    (m n)) divided by the collision frequency, zeta / nu = (1 - alpha^2)/2. Negative: it decays."""
+    return 0.25 * (1.0 - alpha * alpha) * (1.0 - k_ratio * k_ratio)
+
+
+def onset_estimate(N: int, alpha: float, k_ratio: float, share: float = 0.1) -> float:
+    """Collisions per disk for the vortex's energy to grow from the thermal share of one mode,
+    ~1/N, to `share` of the kinetic energy: ln(share N) / (2 lambda); inf if it does not grow."""
+    lam = shear_growth_per_collision(alpha, k_ratio)
+    return math.inf if lam <= 0.0 else math.log(share * N) / (2.0 * lam)

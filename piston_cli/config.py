@@ -43,6 +43,9 @@ class RecordConfig:
     snapshots: tuple[float, ...] = ()  # times of particle snapshots (MD only)
     snapshot_velocities: bool = False  # also store velocities in snapshots
     snapshots_per_decade: int | None = None  # MD: log-spaced snapshots from t_min (and t = 0, t_end)
+    # MD: bins along x in each chamber for the hydrodynamic profiles at the sample times
+    # (md/profiles.py); 0: off
+    profiles: int = 0
 
 
 @dataclass(frozen=True)
@@ -165,6 +168,7 @@ _TABLES = {
         "snapshots": ("floatlist", False, ()),
         "snapshot_velocities": ("bool", False, False),
         "snapshots_per_decade": ("int", False, None),
+        "profiles": ("int", False, 0),
     },
     "ode": {
         "closure": ("str", False, "ideal"),
@@ -190,6 +194,8 @@ _TABLES = {
         "max_events": ("int", False, None),
     },
 }
+#: bins per chamber that record.profiles allows (0 turns the profiles off)
+PROFILE_BINS = (2, 1000)
 # Defaults for "per_decade" when neither dt nor per_decade is given.
 DEFAULT_PER_DECADE = 50
 
@@ -384,6 +390,9 @@ def from_dict(data: Mapping[str, Any]) -> RunConfig:
         if rec["t_min"] >= top["t_end"]:
             raise ConfigError(f"record.t_min = {rec['t_min']:g} (the first logarithmic snapshot time): must be "
                               f"below t_end = {top['t_end']:g}, allowed range (0, t_end)")
+    if rec["profiles"] != 0 and not PROFILE_BINS[0] <= rec["profiles"] <= PROFILE_BINS[1]:
+        raise ConfigError(f"record.profiles = {rec['profiles']}: allowed range 0 (off) or "
+                          f"[{PROFILE_BINS[0]}, {PROFILE_BINS[1]}] bins per chamber")
 
     # ---- ode
     ode = tables["ode"]
@@ -527,6 +536,8 @@ def to_dict(cfg: RunConfig) -> dict[str, Any]:
     # the hash naming the run) of every configuration without them stays what it was.
     if not cfg.ode.piston_friction:
         out["ode"].pop("piston_friction", None)
+    if not cfg.record.profiles:
+        out["record"].pop("profiles", None)
     if cfg.model != "langevin" and cfg.langevin == LangevinConfig():
         out.pop("langevin", None)
     return out

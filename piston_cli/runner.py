@@ -205,6 +205,7 @@ def run(
 
     on_compile = compile_notice if show else None
     # Everything that can fail on the input is done before the file is touched.
+    fixed = None  # time-independent datasets beside the observables (the profiles' bin edges)
     if cfg.model == "md":
         from piston_cli.md import engine as md_engine
 
@@ -212,6 +213,11 @@ def run(
         # placement, and on a cold cache most of the numba compile) is part of the run
         t_start = time.monotonic()
         obs_spec = md_engine.MD_OBSERVABLES
+        if cfg.record.profiles:
+            from piston_cli.md import profiles
+
+            obs_spec = {**obs_spec, **profiles.observables(cfg.record.profiles)}
+            fixed = profiles.fixed_datasets(cfg.record.profiles)
         prepared = None if resume else md_engine.prepare(cfg, on_compile)
         species = md_engine.species_of(cfg)
     elif cfg.model == "langevin":
@@ -255,6 +261,7 @@ def run(
             flush_seconds=flush_seconds,
             resume=resume,
             expected_samples=len(times),
+            fixed=fixed,
         )
     except OSError as exc:
         raise OutputError(f"{out}: cannot write ({exc.strerror or exc})") from None

@@ -10,6 +10,8 @@ Layout of a run file::
                               so "step" counts samples of the common sampling grid)
         time   float64 [n]    the sampling times
         value  dtype [n, ...] the sampled values
+    /observables/<path>       (optional) time-independent datasets beside them, e.g. the bin
+                              edges of the hydrodynamic profiles (``fixed``)
     /particles/disks          (MD runs with snapshots only)
         box                   attrs dimension = 2, boundary = ["none", "none"]; dataset edges [Lx, Ly]
         position              time-dependent element, value float64 [frame][N][2];
@@ -151,6 +153,8 @@ class H5MDWriter:
     ``observables`` maps each observable path below /observables (e.g. ``"piston/position"``) to a
     dtype-like; a sub-array dtype such as ``(np.float64, (3,))`` gives values of shape [n, 3].
     ``species`` (int array [N]) enables the /particles/disks group; ``box`` = (Lx, Ly) its edges.
+    ``fixed`` maps paths below /observables to (array, {attribute: value}): time-independent
+    datasets written once, when the file is created.
     """
 
     def __init__(
@@ -168,6 +172,7 @@ class H5MDWriter:
         flush_seconds: float = 30.0,
         resume: bool = False,
         expected_samples: int | None = None,
+        fixed: Mapping[str, Any] | None = None,
         _write_log: list | None = None,
     ) -> None:
         # A short run gets chunks sized to it: a 700-sample run otherwise takes 64 KiB per
@@ -181,6 +186,7 @@ class H5MDWriter:
         if not observables:
             raise ValueError("H5MDWriter needs at least one observable")
         self._specs = {str(k).strip("/"): _obs_dtype(v) for k, v in observables.items()}
+        self._fixed = dict(fixed or {})
         self._file: h5py.File | None = None
         self._status = "running"
         try:
@@ -242,6 +248,10 @@ class H5MDWriter:
             self._values[name] = _create_series(g, "value", dtype, shape, self._max_rows)
         self._step = first["step"]
         self._time = first["time"]
+        for name, (data, attrs) in self._fixed.items():
+            ds = obs_root.create_dataset(str(name).strip("/"), data=np.asarray(data))
+            for key, value in attrs.items():
+                _set_attr(ds, key, value)
 
         self._pos = self._vel = self._frame_step = self._frame_time = None
         self._n_particles = None

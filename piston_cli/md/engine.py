@@ -31,6 +31,9 @@ first sample has force 0 (plus F2). ``energy/piston`` is M V^2/2 only; with a re
 zone changes and re-predictions of stale events); cell crossings run at ticks in dilute chambers
 (crossings.py) are not queue events: they are counted in the output's
 ``md_cell_crossings`` and ``md_deferred_crossings`` attributes.
+
+Profiles (``record.profiles``, md/profiles.py): the loop's snapshot stops then include every
+sample time, where the engine bins the state; off, the loop gets exactly the snapshot times.
 """
 
 from __future__ import annotations
@@ -50,6 +53,7 @@ from piston_cli.md import precompile
 from piston_cli.md import queue as event_queue
 from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint
 from piston_cli.md.limits import REPORT_SECONDS, STALL_RATE_FACTOR, STALL_REL, stall_window  # noqa: F401
+from piston_cli.md.profiles import ProfileRecorder
 from piston_cli.md.state import MdState, initial_state, species  # noqa: F401 (re-exported)
 from piston_cli.result import RunResult
 from piston_cli.sampling import snapshot_times
@@ -250,6 +254,7 @@ class Engine:
         self.out = np.zeros((BUFFER_SAMPLES, K.NO))
         self.outi = np.zeros((BUFFER_SAMPLES, K.NOI), np.int64)
         self.extra_samples = 0  # the sample at a stop time that is not on the grid
+        self.profiles = None  # md/profiles.ProfileRecorder with record.profiles (run_md)
 
     # ---- state in and out
     def load_state(self, st: MdState) -> None:
@@ -398,6 +403,8 @@ class Engine:
             return
         values = {name: self.out[:n, c].copy() for name, c in _FLOAT_COLS.items()}
         values.update({name: self.outi[:n, c].copy() for name, c in _INT_COLS.items()})
+        if self.profiles is not None:
+            values.update(self.profiles.take(self.outt[:n]))
         writer.append(self.outt[:n].copy(), values)
         self.I[K.I_NBUF] = 0
 
@@ -462,6 +469,10 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
     # record.snapshots, plus the log grid of record.snapshots_per_decade (off by default)
     snaps = np.ascontiguousarray(snapshot_times(cfg.record, cfg.t_end))
     eng = Engine(cfg)
+    if cfg.record.profiles:
+        # the loop then returns at every sample time too (md/profiles.py): snaps are its stops
+        eng.profiles = ProfileRecorder(cfg, times, snaps)
+        snaps = eng.profiles.stops
     if resume:
         arrays, header = read_checkpoint(checkpoint_path)
         if header.get("config") != _config.to_toml(cfg):
@@ -469,7 +480,7 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
         if arrays["D"].shape != eng.D.shape:
             raise ConfigError(f"{checkpoint_path}: checkpoint has {arrays['D'].shape[0]} disks, expected {eng.N}")
         eng.restore(arrays)
-        writer.truncate(int(eng.I[K.I_ISAMPLE]), int(eng.I[K.I_ISNAP]))
+        writer.truncate(int(eng.I[K.I_ISAMPLE]), _frames(eng))
         if header.get("finished"):
             return _result(eng, header.get("stop_reason", "t_end"), wall0)
     else:
@@ -516,8 +527,11 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
             eng.drain(writer)
         if status == K.ST_SNAPSHOT:
             k = int(eng.I[K.I_ISNAP])
-            pos, vel = eng.positions(float(snaps[k]))
-            writer.append_snapshot(float(snaps[k]), pos, vel if cfg.record.snapshot_velocities else None)
+            if eng.profiles is None or eng.profiles.is_frame[k]:
+                pos, vel = eng.positions(float(snaps[k]))
+                writer.append_snapshot(float(snaps[k]), pos, vel if cfg.record.snapshot_velocities else None)
+            if eng.profiles is not None and eng.profiles.is_sample[k]:
+                eng.profiles.record(eng, float(snaps[k]))
             eng.I[K.I_ISNAP] = k + 1
         elif status == K.ST_SYNC:
             eng.advance_all()
@@ -539,6 +553,12 @@ def run_md(cfg: RunConfig, times, writer, control, checkpoint_path: Path,
             last_report = now
         if control.stop_requested:
             return interrupted()
+
+
+def _frames(eng: Engine) -> int:
+    """Snapshot frames taken: the loop's stops so far, less those only for profiles."""
+    n = int(eng.I[K.I_ISNAP])
+    return n if eng.profiles is None else eng.profiles.frames(n)
 
 
 def _attrs(eng: Engine, writer, reason: str) -> None:
@@ -573,6 +593,8 @@ def _finish(eng: Engine, status: int, writer, wall0: float) -> MdResult:
         if I[K.I_HAVE_PREV] == 0 or t_stop > S[K.S_TPREV]:
             K.record_sample(t_stop, eng.outt, eng.out, eng.outi, eng.P, eng.Q, S, I)
             eng.extra_samples = 1
+            if eng.profiles is not None:
+                eng.profiles.record(eng, t_stop)
             eng.drain(writer)
     else:
         t_stop = float(S[K.S_TPREV])  # the last sample, at t_end
@@ -614,6 +636,6 @@ def _result(eng: Engine, reason: str, wall0: float, stall: bool = False) -> MdRe
         T1=T1,
         T2=T2,
         n_samples=int(I[K.I_ISAMPLE]) + eng.extra_samples,
-        n_frames=int(I[K.I_ISNAP]),
+        n_frames=_frames(eng),
         stall=stall,
     )

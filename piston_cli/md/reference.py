@@ -35,7 +35,7 @@ import numpy as np
 
 from piston_cli import config as _config
 from piston_cli.errors import ConfigError
-from piston_cli.md import limits, rules
+from piston_cli.md import limits, profiles, rules
 from piston_cli.md.checkpoint import read_checkpoint, write_checkpoint
 from piston_cli.md.state import MdState, initial_state
 from piston_cli.result import RunResult
@@ -329,6 +329,10 @@ class _Recorder:
             "energy/piston": 0.0 if e.fixed else 0.5 * e.M * V * V,
             "energy/dissipated": e.e_diss,
             "events": e.n["events"], "collisions": e.n["collisions"], "tc_collisions": e.n["tc"]}))
+        if e.cfg.record.profiles:  # the state is exact at t (no event since the last one)
+            pos, vel = e.positions(t)
+            self.rows[-1][1].update(profiles.bin_state(pos[:, 0], vel[:, 0], vel[:, 1], e.side, X,
+                                                       e.cfg, e.cfg.record.profiles))
         e.impulse = [0.0, 0.0]
         self.t_prev = t
 

@@ -1,0 +1,151 @@
+"""Hydrodynamic profiles: number density, temperature and mean x-velocity in bins along x of
+each chamber, on the observables' sample grid (``record.profiles = B``, MD only).
+
+Bins. Chamber i is cut into B bins of equal width along the accessible length of its centres
+(docs/theory.md P1): [sigma/2, X - sigma/2] on the left, [X + sigma/2, Lx - sigma/2] on the
+right, so that a homogeneous gas bins to a flat density (bins over [0, X] would lose half a
+diameter at each end). The bins move with the piston: the file stores their edges in the
+chamber's own coordinate xi in [0, 1] (``observables/profiles/<side>/edges``), with
+x = sigma/2 + xi (X - sigma) on the left and x = X + sigma/2 + xi (Lx - X - sigma) on the right,
+X the piston position of the same sample.
+
+Per bin b with N_b disks (k_B = 1, units of docs/theory.md):
+
+- ``density``: n_b = N_b / (w Ly), the number of centres per unit area of the bin's strip
+  (w = l_i / B, l_i the accessible length); sum_b n_b w Ly = N_i.
+- ``velocity``: u_b = <v_x>, the mean x-velocity (the hydrodynamic flow; the walls at y = 0 and
+  Ly make the mean y-flow of a strip zero, so it is not subtracted below).
+- ``temperature``: T_b = <m ((v_x - u_b)^2 + v_y^2)> / 2, the kinetic temperature in the frame
+  of the bin's flow. The chamber temperature of P2 includes the flow's energy, so
+  T_i = (1/N_i) sum_b N_b (T_b + m u_b^2 / 2) (:func:`chamber_temperature`).
+
+An empty bin has density 0 and NaN temperature and velocity. A sample costs O(N) (a few
+numpy passes over the disks); with profiles off nothing here runs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SIDES = ("left", "right")
+FIELDS = ("density", "temperature", "velocity")
+#: the file's coordinate of the bin edges (attribute ``coordinate`` of each edges dataset)
+COORDINATE = {
+    "left": "xi = (x - sigma/2) / (X - sigma): 0 at the wall x = 0, 1 at the piston",
+    "right": "xi = (x - X - sigma/2) / (Lx - X - sigma): 0 at the piston, 1 at the wall x = Lx",
+}
+
+
+def names(side: str) -> list[str]:
+    return [f"profiles/{side}/{f}" for f in FIELDS]
+
+
+def observables(bins: int) -> dict:
+    """The profile observables (H5MD paths below /observables) with their row dtype [bins]."""
+    return {n: (np.float64, (bins,)) for side in SIDES for n in names(side)}
+
+
+def edges(bins: int) -> np.ndarray:
+    """Bin edges in the chamber's coordinate xi (both chambers), float64 [bins + 1]."""
+    return np.linspace(0.0, 1.0, bins + 1)
+
+
+def fixed_datasets(bins: int) -> dict:
+    """The time-independent datasets beside the profiles: path -> (data, attributes)."""
+    return {f"profiles/{side}/edges": (edges(bins), {"coordinate": COORDINATE[side]})
+            for side in SIDES}
+
+
+def accessible(side: int, X: float, Lx: float, sigma: float) -> tuple[float, float]:
+    """The interval [lo, hi] of x that the centres of chamber ``side`` (0 left, 1 right) reach."""
+    h = 0.5 * sigma
+    return (h, X - h) if side == 0 else (X + h, Lx - h)
+
+
+def bin_chamber(x, vx, vy, lo: float, hi: float, bins: int, m: float, Ly: float):
+    """Density, temperature and mean x-velocity [bins] of the disks at x (velocities vx, vy) of
+    one chamber whose centres span [lo, hi]; see the module docstring for the definitions."""
+    length = max(hi - lo, 1e-300)
+    k = np.floor((np.asarray(x) - lo) * (bins / length)).astype(np.int64)
+    np.clip(k, 0, bins - 1, out=k)  # a centre on the far edge (or round-off past it)
+    count = np.bincount(k, minlength=bins).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.bincount(k, vx, bins) / count
+        du = vx - u[k]
+        T = 0.5 * m * np.bincount(k, du * du + vy * vy, bins) / count
+    return count * (bins / (length * Ly)), T, u
+
+
+def bin_state(x, vx, vy, side, X: float, cfg, bins: int) -> dict[str, np.ndarray]:
+    """The profiles of both chambers of one state: {observable path: [bins]}."""
+    out = {}
+    for s, name in enumerate(SIDES):
+        on = side == s
+        lo, hi = accessible(s, X, cfg.Lx, cfg.sigma)
+        for path, v in zip(names(name), bin_chamber(x[on], vx[on], vy[on], lo, hi, bins, cfg.m, cfg.Ly)):
+            out[path] = v
+    return out
+
+
+def counts(density, X, cfg, side: int) -> np.ndarray:
+    """Disks per bin, N_b = n_b w Ly, from recorded densities [..., bins] and piston positions."""
+    density = np.asarray(density, float)
+    bins = density.shape[-1]
+    lo, hi = accessible(side, np.asarray(X, float), cfg.Lx, cfg.sigma)
+    w = (hi - lo) / bins
+    return density * (np.asarray(w)[..., None] * cfg.Ly)
+
+
+def chamber_temperature(density, temperature, velocity, X, cfg, side: int):
+    """T_i = (1/N_i) sum_b N_b (T_b + m u_b^2 / 2): the chamber temperature of docs/theory.md P2
+    from its profiles (equal to the recorded left/right temperature to round-off)."""
+    n = counts(density, X, cfg, side)
+    e = np.where(n > 0, np.nan_to_num(temperature) + 0.5 * cfg.m * np.nan_to_num(velocity) ** 2, 0.0)
+    return np.sum(n * e, axis=-1) / np.sum(n, axis=-1)
+
+
+class ProfileRecorder:
+    """The fast engine's profiles (engine.py): the stops they need, and their rows until the
+    samples they belong to are written.
+
+    The event loop returns at the snapshot times only (ST_SNAPSHOT); with profiles on it gets
+    the union of the snapshot and sample times as ``stops``, so it returns at every sample
+    time too, just before the sample there (no event between): the engine bins the state then
+    (:meth:`record`). ``is_frame[k]`` says whether stop k is also a snapshot. The rows wait in
+    a queue until the engine drains the samples at those times (:meth:`take`)."""
+
+    def __init__(self, cfg, times, snaps):
+        self.cfg = cfg
+        self.bins = int(cfg.record.profiles)
+        times = np.asarray(times, np.float64)
+        snaps = np.asarray(snaps, np.float64)
+        self.stops = np.ascontiguousarray(np.union1d(times, snaps))
+        self.is_frame = np.isin(self.stops, snaps)
+        self._frames_before = np.concatenate([[0], np.cumsum(self.is_frame)])
+        self.is_sample = np.isin(self.stops, times)
+        self._times: list[float] = []
+        self._rows: list[dict] = []
+        self._side = None
+
+    def frames(self, n_stops: int) -> int:
+        """Snapshot frames among the first ``n_stops`` stops."""
+        return int(self._frames_before[n_stops])
+
+    def record(self, eng, t: float) -> None:
+        """The profiles of the engine's state at time t (no event between the last one and t)."""
+        if self._side is None:
+            from piston_cli.md.state import species
+
+            self._side = species(self.cfg)  # writer order, as eng.positions
+        pos, vel = eng.positions(t)
+        X = float(eng.piston(t)[0])
+        self._times.append(float(t))
+        self._rows.append(bin_state(pos[:, 0], vel[:, 0], vel[:, 1], self._side, X, self.cfg, self.bins))
+
+    def take(self, times) -> dict[str, np.ndarray]:
+        """The rows of the samples at ``times`` (the next ones in the queue), removed from it."""
+        n = len(times)
+        if n > len(self._rows) or not np.array_equal(np.asarray(self._times[:n]), np.asarray(times)):
+            raise AssertionError("profiles: the queued profile times differ from the sample times")
+        rows, self._rows, self._times = self._rows[:n], self._rows[n:], self._times[n:]
+        return {k: np.stack([r[k] for r in rows]) for k in observables(self.bins)}

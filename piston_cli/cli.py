@@ -281,10 +281,26 @@ def compare(runs, output, as_json, eta_collapse, figure, data_dir, seeds):
               help="Directory of the runs the figures need (reused when their configuration hash matches).")
 @click.option("-o", "--output", type=click.Path(), help="Output file (RUN.h5 quick look) or directory (--figure) [default: RUN.png / figures/].")
 @click.option("--seeds", type=click.IntRange(min=1), default=1, show_default=True, help="Realizations per MD scene.")
-def plot(run_file, figure, data_dir, output, seeds):
+@click.option("--profiles", "profiles", is_flag=True,
+              help="RUN.h5's hydrodynamic profiles ([record] profiles = B, or a mean from 'stats --profiles'): "
+                   "x-t maps of density and temperature with the piston's path, and profiles at chosen times "
+                   "[default output: RUN_profiles.png].")
+@click.option("--at", "at", multiple=True, type=click.FloatRange(min=0.0), metavar="T",
+              help="With --profiles: a time of the profiles panel (repeatable) [default: 4 log-spaced times].")
+def plot(run_file, figure, data_dir, output, seeds, profiles, at):
     """Quick-look figure of RUN.h5, or regenerate the paper's figures (--figure N|all)."""
     if (run_file is None) == (figure is None):
         raise click.UsageError("give either RUN.h5 (quick look) or --figure N|all")
+    if (profiles or at) and run_file is None:
+        raise click.UsageError("--profiles and --at go with RUN.h5, not --figure")
+    if at and not profiles:
+        raise click.UsageError("--at needs --profiles")
+    if profiles:
+        from piston_cli.figures.profiles import plot_profiles
+
+        for p in plot_profiles(run_file, output, at):
+            click.echo(str(p))
+        return
     if run_file is not None:
         from piston_cli.figures.quicklook import plot_run
 

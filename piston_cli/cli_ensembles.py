@@ -78,7 +78,10 @@ def _run(sw, plan, out_dir, executor_kw, checkpoint_every):
               help="A chamber counts as collapsed when its area fraction reaches this [default: 0.5].")
 @click.option("--wall-distance", type=click.FloatRange(0.0, min_open=True), default=None,
               help="... or when its length falls below this distance (instead of --eta-collapse).")
-def stats(sweep_dir, as_json, figure, onset_fraction, eta_collapse, wall_distance):
+@click.option("--profiles", "profiles_dir", type=click.Path(file_okay=False), metavar="OUT",
+              help="Also average the runs' hydrodynamic profiles per parameter point into OUT/point<k>.h5 "
+                   "(run files that 'granpiston plot --profiles' reads).")
+def stats(sweep_dir, as_json, figure, onset_fraction, eta_collapse, wall_distance, profiles_dir):
     """Per parameter point of the sweep in DIR: collapse side fractions (95% Wilson intervals),
     onset and collapse times, final piston position (medians and quartiles)."""
     import json
@@ -92,6 +95,12 @@ def stats(sweep_dir, as_json, figure, onset_fraction, eta_collapse, wall_distanc
                             wall_distance=wall_distance)
     if figure:
         st.plot(result, figure)
+    if profiles_dir:
+        from piston_cli.analysis.profiles import sweep_means
+
+        for params, path, n in sweep_means(sweep_dir, profiles_dir):
+            label = " ".join(f"{k}={v}" for k, v in params.items()) or "(one point)"
+            click.echo(f"profiles: {path} (mean of {n} runs, {label})", err=True)
     if as_json:
         click.echo(json.dumps(result, indent=2, allow_nan=False))
     else:

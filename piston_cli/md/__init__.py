@@ -34,4 +34,4 @@ def _load_registries_without_blas_probe() -> None:
 _load_registries_without_blas_probe()
 
 with _jit_cache.keyed():
-    from piston_cli.md import invariants, kernel, state  # noqa: F401,E402 (the modules with cached kernels)
+    from piston_cli.md import invariants, kernel, profiles, state  # noqa: F401,E402 (the modules with cached kernels)

@@ -19,13 +19,17 @@ Per bin b with N_b disks (k_B = 1, units of docs/theory.md):
   of the bin's flow. The chamber temperature of P2 includes the flow's energy, so
   T_i = (1/N_i) sum_b N_b (T_b + m u_b^2 / 2) (:func:`chamber_temperature`).
 
-An empty bin has density 0 and NaN temperature and velocity. A sample costs O(N) (a few
-numpy passes over the disks); with profiles off nothing here runs.
+An empty bin has density 0 and NaN temperature and velocity. A sample costs O(N): two passes
+of a small jitted kernel over the disks (numpy's bincounts cost ~20 calls per sample, more than
+the binning itself at the paper's N = 200); with profiles off nothing here runs.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 SIDES = ("left", "right")
 FIELDS = ("density", "temperature", "velocity")
@@ -62,29 +66,59 @@ def accessible(side: int, X: float, Lx: float, sigma: float) -> tuple[float, flo
     return (h, X - h) if side == 0 else (X + h, Lx - h)
 
 
+@njit(cache=True, error_model="numpy")
+def _bin_kernel(x, vx, vy, side, lo, scale, m, count, u, T):
+    """Counts, mean x-velocity and temperature [sides, bins] of disks in chambers ``side``
+    whose centres start at lo[s], bins of 1 / scale[s]: two passes over the disks (the mean
+    first, then the spread about it). Empty bins get NaN."""
+    sides, bins = count.shape
+    count[:] = 0.0
+    u[:] = 0.0
+    T[:] = 0.0
+    k = np.empty(x.shape[0], np.int64)
+    for i in range(x.shape[0]):
+        s = side[i]
+        b = int(math.floor((x[i] - lo[s]) * scale[s]))
+        b = min(max(b, 0), bins - 1)  # a centre on the far edge (or round-off past it)
+        k[i] = b
+        count[s, b] += 1.0
+        u[s, b] += vx[i]
+    for s in range(sides):
+        for b in range(bins):
+            u[s, b] = u[s, b] / count[s, b] if count[s, b] > 0.0 else math.nan
+    for i in range(x.shape[0]):
+        du = vx[i] - u[side[i], k[i]]
+        T[side[i], k[i]] += du * du + vy[i] * vy[i]
+    for s in range(sides):
+        for b in range(bins):
+            T[s, b] = 0.5 * m * T[s, b] / count[s, b] if count[s, b] > 0.0 else math.nan
+
+
+def _bin(x, vx, vy, side, lo, length, bins: int, m: float, Ly: float):
+    """The profiles [sides, bins] of disks in chambers ``side`` (0, 1, ...) whose centres span
+    [lo[s], lo[s] + length[s]]: density, temperature and mean x-velocity (module docstring)."""
+    lo = np.ascontiguousarray(lo, np.float64)
+    scale = bins / np.maximum(np.asarray(length, np.float64), 1e-300)
+    count, u, T = (np.empty((len(lo), bins)) for _ in range(3))
+    _bin_kernel(np.ascontiguousarray(x, np.float64), np.ascontiguousarray(vx, np.float64),
+                np.ascontiguousarray(vy, np.float64), np.ascontiguousarray(side, np.int64), lo,
+                scale, float(m), count, u, T)
+    return count * (scale / Ly)[:, None], T, u
+
+
 def bin_chamber(x, vx, vy, lo: float, hi: float, bins: int, m: float, Ly: float):
     """Density, temperature and mean x-velocity [bins] of the disks at x (velocities vx, vy) of
     one chamber whose centres span [lo, hi]; see the module docstring for the definitions."""
-    length = max(hi - lo, 1e-300)
-    k = np.floor((np.asarray(x) - lo) * (bins / length)).astype(np.int64)
-    np.clip(k, 0, bins - 1, out=k)  # a centre on the far edge (or round-off past it)
-    count = np.bincount(k, minlength=bins).astype(np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = np.bincount(k, vx, bins) / count
-        du = vx - u[k]
-        T = 0.5 * m * np.bincount(k, du * du + vy * vy, bins) / count
-    return count * (bins / (length * Ly)), T, u
+    side = np.zeros(len(x), np.int64)
+    d, T, u = _bin(x, vx, vy, side, np.array([lo]), np.array([hi - lo]), bins, m, Ly)
+    return d[0], T[0], u[0]
 
 
 def bin_state(x, vx, vy, side, X: float, cfg, bins: int) -> dict[str, np.ndarray]:
     """The profiles of both chambers of one state: {observable path: [bins]}."""
-    out = {}
-    for s, name in enumerate(SIDES):
-        on = side == s
-        lo, hi = accessible(s, X, cfg.Lx, cfg.sigma)
-        for path, v in zip(names(name), bin_chamber(x[on], vx[on], vy[on], lo, hi, bins, cfg.m, cfg.Ly)):
-            out[path] = v
-    return out
+    lo, hi = np.array([accessible(s, X, cfg.Lx, cfg.sigma) for s in (0, 1)]).T
+    fields = _bin(x, vx, vy, np.asarray(side, np.int64), lo, hi - lo, bins, cfg.m, cfg.Ly)
+    return {f"profiles/{name}/{f}": v[s] for s, name in enumerate(SIDES) for f, v in zip(FIELDS, fields)}
 
 
 def counts(density, X, cfg, side: int) -> np.ndarray:

@@ -53,6 +53,12 @@ from piston_cli.config import load_config  # noqa: E402
 from piston_cli.io.h5md import read_run  # noqa: E402
 from piston_cli.sweep import open_executor, plan_sweep, run_sweep  # noqa: E402
 
+PROFILES_COST_TEXT = (
+    "Hydrodynamic profiles (`record.profiles = B`: density, temperature and x-velocity in B bins of each "
+    "chamber at every sample), fig. 1 scene without snapshots, the same seed, runs interleaved "
+    "(`benchmarks/profiles_cost.py`; the extra time per sample is that of the fastest runs, the least "
+    "disturbed by other jobs). A sample costs 6 B float64 values, 48 B bytes, and the event loop "
+    "returns at every sample time for the binning:\n")
 V_KICK = "v0=0.02236"  # sqrt(T/M): the ODE's thermal kick for the symmetric scenes
 NOSNAP = "record.snapshots=[]"
 
@@ -351,7 +357,16 @@ def recording(ctx, quick):
                          f"{np.median(sz) / 1024:.0f}"])
     t_log = table(["per_decade", "snapshots", "runs", "samples", "wall/run [s] med [min, max]", "file [KiB]"], rows)
     print(t_log)
-    return dict(table=t, table_log=t_log, res=res)
+    # the hydrodynamic profiles (record.profiles), measured by benchmarks/profiles_cost.py
+    from profiles_cost import binning_table, cost_table, scene_costs
+
+    out = ctx.data / "record-prof"
+    out.mkdir(parents=True, exist_ok=True)
+    t_prof = cost_table(scene_costs(max(n, 3), out))
+    t_bin = binning_table()
+    print(t_prof)
+    print(t_bin)
+    return dict(table=t, table_log=t_log, table_prof=t_prof, table_bin=t_bin, res=res)
 
 
 # ------------------------------------------------------------------------------------ output
@@ -507,6 +522,15 @@ def write_doc(path, scenes, f4, tc, rec, meta):
       "baseline:\n")
     a("```")
     a(rec["table_log"])
+    a("```\n")
+    a(PROFILES_COST_TEXT)
+    a("```")
+    a(rec["table_prof"])
+    a("```\n")
+    a("One sample's binning alone (`ProfileRecorder.record` on an engine's state at the fig. 1 density), "
+      "against the number of disks:\n")
+    a("```")
+    a(rec["table_bin"])
     a("```\n")
     a("## Guide\n")
     a(meta["guide"])

@@ -13,8 +13,8 @@ Per bin b with N_b disks (k_B = 1, units of docs/theory.md):
 
 - ``density``: n_b = N_b / (w Ly), the number of centres per unit area of the bin's strip
   (w = l_i / B, l_i the accessible length); sum_b n_b w Ly = N_i.
-- ``velocity``: u_b = <v_x>, the mean x-velocity (the hydrodynamic flow; the walls at y = 0 and
-  Ly make the mean y-flow of a strip zero, so it is not subtracted below).
+- ``velocity``: u_b = <v_x>, the mean x-velocity: the flow of a description along x only (the
+  walls at y = 0 and Ly leave such a description no y-flow, so none is subtracted below).
 - ``temperature``: T_b = <m ((v_x - u_b)^2 + v_y^2)> / 2, the kinetic temperature in the frame
   of the bin's flow. The chamber temperature of P2 includes the flow's energy, so
   T_i = (1/N_i) sum_b N_b (T_b + m u_b^2 / 2) (:func:`chamber_temperature`).

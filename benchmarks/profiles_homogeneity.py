@@ -189,6 +189,8 @@ def scenes(data: Path):
     out = {}
     # fig1 and fig2b: the chamber that is the shorter one at the end
     for name, tw in (("fig1", log_windows(1, 1e7, 1)), ("fig2b", log_windows(1, 1e5, 2))):
+        if not (data / name).is_dir():
+            continue
         runs = runs_of(data / name)
         per = [chamber(p, collapse_side(p), p.time > 0) for p in runs]
         out[name] = dict(runs=runs, per=per, time=aggregate(per, lambda m: m["t"], tw))
@@ -196,6 +198,8 @@ def scenes(data: Path):
             lw = [(3, 5), (5, 10), (10, 20), (20, 30), (30, 40), (40, 45), (45, 50.5)]
             out[name]["length"] = aggregate(per, lambda m: m["l"], lw)
     # fig5: the first excursion (right chamber compressed) and the left chamber's collapse
+    if not (data / "fig5").is_dir():
+        return out
     runs = runs_of(data / "fig5")
     first, late = [], []
     for p in runs:

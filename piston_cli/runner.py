@@ -4,7 +4,9 @@ This is the only place that decides when an output file is touched:
 1. everything that can fail on bad input (configuration, output path, MD initial placement) is
    checked before the file is created or an old one removed, so a failed start leaves any
    existing output untouched;
-2. the file is created with status "running", samples stream into it as the engine goes;
+2. the file is created with status "running", samples stream into it as the engine goes (a
+   short ode or langevin run, recomputed rather than resumed, is written in one piece when it
+   ends instead: io/h5md_image.py);
 3. SIGINT/SIGTERM only set a flag: the engine ends at its next block boundary, writes its
    checkpoint (MD), the file is marked "interrupted" and the run can be resumed with --resume;
 4. any other failure marks the file "failed" and is reported as one line.
@@ -228,7 +230,11 @@ def run(
         prepared, species = None, None
 
     from piston_cli.io.h5md import H5MDWriter
+    from piston_cli.io import h5md_image
 
+    # a short run of a model that is recomputed rather than resumed is written in one piece when
+    # it ends (io/h5md_image.py: a few ms instead of tens); MD runs and long runs stream
+    one_piece = cfg.model != "md" and len(times) <= h5md_image.MAX_SAMPLES
     if not resume:
         for path in (out, ckpt):
             if path.exists():
@@ -243,7 +249,10 @@ def run(
         control.progress = bar
 
     try:
-        writer = H5MDWriter(
+        writer = h5md_image.H5MDImageWriter(
+            out, observables=obs_spec, config_toml=config_toml, seed=cfg.seed, version=__version__,
+            box=(cfg.Lx, cfg.Ly),
+        ) if one_piece else H5MDWriter(
             out,
             observables=obs_spec,
             config_toml=config_toml,

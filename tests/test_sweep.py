@@ -573,3 +573,30 @@ def test_cli_module_imports_only_click():
             "print(','.join(m for m in ('numpy', 'h5py', 'numba', 'distributed', 'matplotlib') if m in sys.modules))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0 and r.stdout.strip() == "", r.stdout + r.stderr
+
+
+def test_cheap_runs_go_to_the_workers_in_batches_md_runs_alone(tmp_path):
+    """MD runs are one task each; ode/langevin runs go in batches, every run exactly once, and
+    the index (one run per line) records each of them as a task of one run would."""
+    cfgp = _write(tmp_path, MD)
+    plan = sw.plan_sweep(cfgp, ['model="md","ode"'], 40)
+    batches = sw.execute._batches(plan.runs, 2)
+    md = [b for b in batches if b[0].model == "md"]
+    cheap = [b for b in batches if b[0].model != "md"]
+    assert len(md) == 40 and all(len(b) == 1 for b in md)
+    assert [len(b) for b in cheap] == [5] * 8 and all(s.model == "ode" for b in cheap for s in b)
+    assert sorted(s.hash for b in batches for s in b) == sorted(s.hash for s in plan.runs)
+    assert sw.execute._batches(plan.runs[40:43], 2) == [[s] for s in plan.runs[40:43]]  # few runs: one each
+
+    plan = sw.plan_sweep(_write(tmp_path, ODE), [], 24)
+    out = tmp_path / "sw"
+    with ThreadPoolExecutor(2) as ex:
+        res = sw.run_sweep(plan, out, ex, progress=False)
+    assert res.counts["completed"] == 24 and res.ran == 24
+    text = (out / "index.json").read_text()
+    doc = json.loads(text)
+    lines = text.splitlines()
+    for e in doc["runs"]:
+        assert e["status"] == "completed" and e["worker"]["ran"] == "started" and e["X_final"] is not None
+        assert sum(1 for ln in lines if f'"hash": "{e["hash"]}"' in ln) == 1  # one line per run
+    assert len(lines) < 60

@@ -49,4 +49,4 @@ from piston_cli.sweep.index import (  # noqa: F401
     write_json_atomic,
 )
 from piston_cli.sweep.plan import RunSpec, SweepPlan, derive_seeds, parse_vary, plan_sweep, rerun_command  # noqa: F401
-from piston_cli.sweep.worker import analyse_file, file_status, run_one, warm_worker  # noqa: F401
+from piston_cli.sweep.worker import analyse_file, file_status, run_batch, run_one, warm_worker  # noqa: F401

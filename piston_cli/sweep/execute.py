@@ -26,7 +26,10 @@ from piston_cli.sweep.index import (
 )
 from piston_cli.sweep.crash import LocalPool, after_crash, is_broken
 from piston_cli.sweep.plan import RunSpec, SweepPlan, plan_sweep
-from piston_cli.sweep.worker import analyse_file, file_status, pool_initializer, run_one
+from piston_cli.sweep.worker import analyse_file, file_status, pool_initializer, run_batch, run_one
+
+#: most runs of a cheap model (not MD) per worker task; an MD run is a task of its own
+MAX_BATCH = 32
 
 
 class SweepInterrupted(GranpistonError):
@@ -195,7 +198,7 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
     index.write()
 
     prog = _Progress(len(plan.runs), stream, progress)
-    futures: dict[Future, RunSpec] = {}
+    futures: dict[Future, list[RunSpec]] = {}  # task -> its runs
     ran = 0
     interrupted: str | bool = False
     old_term = None
@@ -223,18 +226,19 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
 
     finished: queue.SimpleQueue = queue.SimpleQueue()  # futures, as they finish
 
-    def submit(spec: RunSpec) -> Future:
-        fut = pool.submit(task, spec.config_toml, str(out_dir / spec.file), checkpoint_every, flush_seconds)
-        futures[fut] = spec
+    def submit(specs: list[RunSpec]) -> Future:
+        items = [(spec.config_toml, str(out_dir / spec.file)) for spec in specs]
+        fut = pool.submit(run_batch, items, checkpoint_every, flush_seconds, task)
+        futures[fut] = specs
         fut.add_done_callback(finished.put)
         return fut
 
     try:
         try:
-            pending = {submit(spec) for spec in todo}
+            pending = {submit(b) for b in _batches(todo, slots)}
             last_show = 0.0
             while pending:
-                # O(1) per finished run: no wait() over every pending future at each wake-up
+                # O(1) per finished task: no wait() over every pending future at each wake-up
                 done = _drain(finished, timeout=0.5) & pending
                 pending -= done
                 if any(is_broken(f) for f in done):
@@ -242,12 +246,12 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
                     wait(pending)
                     done, pending = done | pending, set()
                     codes = pool.replace()
-                    victims = [futures[f] for f in done if is_broken(f)]
+                    victims = [spec for f in done if is_broken(f) for spec in futures[f]]
                     for fut in done:
                         if not is_broken(fut):
                             ran += _collect(fut, futures[fut], index, records, prog)
                     again = after_crash(victims, codes, crashes, out_dir, index, records, prog)
-                    pending = {submit(spec) for spec in again}
+                    pending = {submit(b) for b in _batches(again, slots)}
                 else:
                     for fut in done:
                         ran += _collect(fut, futures[fut], index, records, prog)
@@ -323,28 +327,45 @@ def _refresh_unfinished(index: Index, out_dir: Path, still_running_elsewhere: bo
     index.dirty = True
 
 
-def _collect(fut: Future, spec: RunSpec, index: Index, records: list, prog: _Progress) -> int:
+def _batches(specs: list[RunSpec], slots: int | None) -> list[list[RunSpec]]:
+    """The worker tasks: each MD run alone (it runs for seconds to hours, checkpoints, and is what
+    a crashed worker is found by), the runs of the cheap models in batches of up to MAX_BATCH, so
+    that every worker still gets about four batches (the last ones balance the load)."""
+    md = [[s] for s in specs if s.model == "md"]
+    cheap = [s for s in specs if s.model != "md"]
+    size = max(1, min(MAX_BATCH, len(cheap) // (4 * (slots or os.cpu_count() or 1))))
+    return md + [cheap[i:i + size] for i in range(0, len(cheap), size)]
+
+
+def _collect(fut: Future, specs: list[RunSpec], index: Index, records: list, prog: _Progress) -> int:
+    """Record a finished task's runs in the index; returns how many of them ran."""
     if fut.cancelled():
         return 0
     try:
-        rec = fut.result()
+        recs = fut.result()
     except Exception as exc:  # the task itself died (worker lost, pickling, ...)
-        rec = dict(file=spec.file, status="failed", error=f"{type(exc).__name__}: {exc}")
-    rec = dict(rec, hash=spec.hash)
-    records.append(rec)
-    index.update(spec.hash, rec)
+        recs = [dict(file=spec.file, status="failed", error=f"{type(exc).__name__}: {exc}") for spec in specs]
+    ran = 0
+    for spec, rec in zip(specs, recs):
+        rec = dict(rec, hash=spec.hash)
+        records.append(rec)
+        index.update(spec.hash, rec)
+        if rec.get("status") in ("completed", "failed"):
+            prog.done_here += 1
+        ran += 1 if rec.get("ran") in ("started", "resumed") else 0
     index.write(force=False)
-    if rec.get("status") in ("completed", "failed"):
-        prog.done_here += 1
-    return 1 if rec.get("ran") in ("started", "resumed") else 0
+    return ran
 
 
 def _mark_running(pending, futures, index: Index, slots: int | None) -> int:
     """Mark the runs in progress; returns their number. A dask executor's futures do not report
-    running, so there the count is the number of unfinished runs capped at the worker slots."""
+    running, so there the count is the number of unfinished tasks capped at the worker slots. A
+    batch's runs are not marked (which of them runs is not known here; each lasts a few ms)."""
     running = [f for f in pending if f.running()]
     for f in running:
-        e = index.entries[futures[f].hash]
+        if len(futures[f]) != 1:
+            continue
+        e = index.entries[futures[f][0].hash]
         if e["status"] in ("pending", "interrupted"):
             e["status"] = "running"
             index.dirty = True

@@ -81,8 +81,7 @@ def write_json_atomic(path: Path, obj: Any) -> None:
         os.umask(umask)
         os.fchmod(fd, 0o666 & ~umask)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(obj, f, indent=1, allow_nan=False, default=_json_default)
-            f.write("\n")
+            f.write(_dumps(obj))
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -100,6 +99,24 @@ def write_json_atomic(path: Path, obj: Any) -> None:
             os.close(dfd)
     except OSError:
         pass
+
+
+def _dumps(obj: Any) -> str:
+    """JSON text of ``obj``: a dict's items one per line, and the items of a list value one per
+    line too (the runs of an index), each in compact form. Every line goes through the C encoder;
+    ``json.dump(indent=1)`` takes the pure-Python one (70 against 25 ms of CPU for a 1,000-run
+    index)."""
+    enc = json.JSONEncoder(allow_nan=False, default=_json_default, separators=(", ", ": "))
+    if not isinstance(obj, dict):
+        return enc.encode(obj) + "\n"
+    items = []
+    for k, v in obj.items():
+        if isinstance(v, list) and v:
+            body = ",\n  ".join(enc.encode(x) for x in v)
+            items.append(f"{enc.encode(k)}: [\n  {body}\n ]")
+        else:
+            items.append(f"{enc.encode(k)}: {enc.encode(v)}")
+    return "{\n " + ",\n ".join(items) + "\n}\n"
 
 
 def _json_default(v):

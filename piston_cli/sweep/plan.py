@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import itertools
 import shlex
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -27,10 +26,7 @@ class RunSpec:
     hash: str
     file: str  # file name inside DIR
     config_toml: str  # the resolved configuration (seed included)
-
-    @property
-    def model(self) -> str:
-        return tomllib.loads(self.config_toml).get("model", "md")
+    model: str = "md"  # its model (kept here: parsing the TOML again costs ~2 ms a run)
 
 
 @dataclass
@@ -153,7 +149,7 @@ def plan_sweep(config_path: str | Path, vary: Sequence[str] | Mapping[str, list[
             if h in seen:
                 raise ConfigError(f"sweep points {seen[h]} and {label} resolve to the same configuration")
             seen[h] = label
-            plan.runs.append(RunSpec(point, dict(zip(keys, combo)), r, s, h, f"{h}.h5", run_toml))
+            plan.runs.append(RunSpec(point, dict(zip(keys, combo)), r, s, h, f"{h}.h5", run_toml, cfg.model))
     return plan
 
 

@@ -41,8 +41,9 @@ def _numba_state() -> tuple[int, int]:
 def warm_worker(models: Sequence[str] = ("md",)) -> dict:
     """Prepare this process, once per model, for the runs of a sweep: the MD engine is imported
     and a tiny MD scene run, so that the numba kernels are loaded from the on-disk cache (or
-    compiled into it) before the first real run; the other models (no numba) import the ODE
-    engine and the file writer only. Idempotent."""
+    compiled into it) before the first real run; the other models import the ODE engine and
+    the file writers, and for "langevin" a few steps of a tiny scene load its numba kernel (the
+    ODE uses no numba). Idempotent."""
     done = _WARM.setdefault("models", set())
     t0 = time.monotonic()
     for model in models:
@@ -52,8 +53,11 @@ def warm_worker(models: Sequence[str] = ("md",)) -> dict:
             _warm_md()
         else:
             import piston_cli.io.h5md  # noqa: F401
+            import piston_cli.io.h5md_image  # noqa: F401
             import piston_cli.ode  # noqa: F401
             import piston_cli.runner  # noqa: F401
+            if model == "langevin":
+                _warm_langevin()
         done.add(model)
     _WARM["seconds"] = _WARM.get("seconds", 0.0) + time.monotonic() - t0
     loaded, misses = _numba_state()
@@ -75,6 +79,18 @@ def _warm_md() -> None:
     # as a run's own compiles are (numba's front end ~25 % faster)
     with gc_paused(), tempfile.TemporaryDirectory(prefix="granpiston-warm-") as tmp:
         runner.run(cfg, Path(tmp) / "warm.h5", quiet=True, checkpoint_every=1e9, flush_seconds=1e9)
+
+
+def _warm_langevin() -> None:
+    """Load the langevin kernel (numba, from the on-disk cache) with a few steps of a tiny scene."""
+    import numpy as np
+
+    from piston_cli import langevin
+    from piston_cli.md.sink import MemoryWriter
+
+    cfg = from_dict(dict(model="langevin", N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0, T2=1.0,
+                         t_end=10.0, seed=1))
+    langevin.run_langevin(cfg, np.array([0.0, 1.0, 10.0]), MemoryWriter())
 
 
 def pool_initializer(models: Sequence[str] = ("md",)) -> None:
@@ -108,18 +124,21 @@ def file_status(path: Path) -> tuple[str, str]:
 
 
 def analyse_file(path: Path, *, eta_collapse: float = 0.5, wall_distance: float | None = None,
-                 onset_fraction: float = 0.2) -> dict:
-    """Collapse side and time, onset time, final X, wall time, stop reason of one run file."""
+                 onset_fraction: float = 0.2, cfg=None) -> dict:
+    """Collapse side and time, onset time, final X, wall time, stop reason of one run file.
+    ``cfg``: its configuration when the caller has it (the file's is not parsed again)."""
     from piston_cli.analysis.collapse import first_collapse, onset_time
     from piston_cli.io.h5md import read_observable
 
     # only the piston's series and three attributes: read_run would read every attribute and
     # series, several times the cost of this whole analysis
-    t, x, attrs = read_observable(path, "piston/position", ("config", "wall_seconds", "stop_reason"))
-    try:
-        cfg = from_dict(tomllib.loads(attrs["config"] or ""))
-    except (tomllib.TOMLDecodeError, GranpistonError) as exc:
-        raise OutputError(f"{path}: cannot analyse the run ({type(exc).__name__}: {exc})") from None
+    keys = ("wall_seconds", "stop_reason") + (("config",) if cfg is None else ())
+    t, x, attrs = read_observable(path, "piston/position", keys)
+    if cfg is None:
+        try:
+            cfg = from_dict(tomllib.loads(attrs["config"] or ""))
+        except (tomllib.TOMLDecodeError, GranpistonError) as exc:
+            raise OutputError(f"{path}: cannot analyse the run ({type(exc).__name__}: {exc})") from None
     c = first_collapse(t, x, cfg.Lx, cfg.N1, cfg.N2, cfg.Ly, cfg.sigma,
                        eta_collapse=eta_collapse, wall_distance=wall_distance)
     wall = attrs["wall_seconds"]
@@ -140,8 +159,12 @@ def run_one(config_toml: str, out: str, checkpoint_every: float = 60.0, flush_se
     t0 = time.monotonic()
     out_p = Path(out)
     rec: dict[str, Any] = dict(file=out_p.name, pid=os.getpid(), host=_hostname())
+    try:  # parsed once here (~2 ms a time); a bad configuration fails the run below
+        cfg = from_dict(tomllib.loads(config_toml))
+    except Exception as exc:  # noqa: BLE001
+        cfg = exc
     try:  # a no-op once the pool's initializer (or an earlier task on a dask worker) warmed it
-        warm = warm_worker((tomllib.loads(config_toml).get("model", "md"),))
+        warm = warm_worker((getattr(cfg, "model", "md"),))
         rec["warm_seconds"] = warm["warm_seconds"]
     except Exception as exc:  # pragma: no cover - the real run below reports the cause
         rec["warm_error"] = f"{type(exc).__name__}: {exc}"
@@ -154,12 +177,12 @@ def run_one(config_toml: str, out: str, checkpoint_every: float = 60.0, flush_se
         return rec
     try:
         _test_kill_hook(out_p)
-        return _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0)
+        return _run_locked(cfg, config_toml, out_p, rec, checkpoint_every, flush_seconds, t0)
     finally:
         unlock(lock)
 
 
-def _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0) -> dict:
+def _run_locked(cfg, config_toml, out_p, rec, checkpoint_every, flush_seconds, t0) -> dict:
     from piston_cli import runner
     from piston_cli.errors import RunInterrupted
 
@@ -167,7 +190,8 @@ def _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0) ->
     tick = time.monotonic()
     phases["before"] = tick - t0
     try:
-        cfg = from_dict(tomllib.loads(config_toml))
+        if isinstance(cfg, Exception):
+            raise cfg
         status, stored = file_status(out_p)
         ckpt = runner.checkpoint_path(out_p)
         if status == "completed" and stored == config_toml:
@@ -190,7 +214,7 @@ def _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0) ->
             rec["numba_compiled"] = n1[1] - n0[1]
             phases["run"] = time.monotonic() - tick
             tick = time.monotonic()
-        rec.update(analyse_file(out_p))
+        rec.update(analyse_file(out_p, cfg=cfg))
         phases["analyse"] = time.monotonic() - tick
         rec["status"] = "completed"
     except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on
@@ -198,6 +222,15 @@ def _run_locked(config_toml, out_p, rec, checkpoint_every, flush_seconds, t0) ->
         rec.update(status="failed", error=msg)
     rec["task_seconds"] = time.monotonic() - t0
     return rec
+
+
+def run_batch(items: Sequence[tuple[str, str]], checkpoint_every: float = 60.0, flush_seconds: float = 30.0,
+              task=run_one) -> list[dict]:
+    """Run several runs of a sweep, ``(config_toml, out)`` each, one after the other in this
+    worker (``task`` each, :func:`run_one` by default); their records, in order. For runs of a few
+    ms each a task per run would cost more in process hops and bookkeeping than the runs. Once the
+    sweep is stopped (its stop file), the runs not started yet come back pending (run_one)."""
+    return [task(config_toml, out, checkpoint_every, flush_seconds) for config_toml, out in items]
 
 
 TEST_KILL_ENV = "GRANPISTON_TEST_KILL_RUN"

@@ -20,6 +20,7 @@ import signal
 import sys
 import time
 from contextlib import contextmanager
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -115,6 +116,9 @@ class RunSummary:
     #: wall seconds of the simulation itself (the MD engine's run_md: no imports, placement or
     #: output set-up), over which the rate is given; None: over wall_seconds
     sim_seconds: float | None = None
+    #: (time, X, file wall seconds) as written, for a file written in one piece: the sweep's
+    #: analysis takes them from here instead of reading the file back
+    piston: tuple | None = dataclasses.field(default=None, repr=False, compare=False)
 
     def text(self) -> str:
         parts = [f"{self.model.upper()} run {self.status} ({self.stop_reason}) at t = {self.t_final:.6g}"]
@@ -308,6 +312,7 @@ def run(
         resumed=resume,
         compiled=_numba_compiled() if cfg.model == "md" else 0,
         sim_seconds=result.wall_seconds,
+        piston=(*writer.series("piston/position"), writer.attr("wall_seconds")) if one_piece else None,
     )
     if status == "interrupted":
         exc = RunInterrupted(

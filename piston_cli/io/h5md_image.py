@@ -167,9 +167,19 @@ class H5MDImageWriter:
         if status is not None or stop_reason is not None:
             self.set_status(status or self._status, stop_reason)
         self._closed = True
-        image = self._image()
-        self._times, self._blocks = [], {}
-        _replace(self.path, image)
+        _replace(self.path, self._image())
+
+    def series(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """``(time, value)`` of one observable as written (also after close): what
+        :func:`~piston_cli.io.h5md.read_observable` would read back from the file."""
+        t = np.concatenate(self._times) if self._times else np.zeros(0)
+        dtype, shape = self._specs[name]
+        blocks = self._blocks[name]
+        return t, (np.concatenate(blocks) if blocks else np.zeros((0, *shape), dtype=dtype))
+
+    def attr(self, key: str) -> Any:
+        """An attribute of /parameters as written (None if not set)."""
+        return self._params.get(key)
 
     def __enter__(self) -> "H5MDImageWriter":
         return self
@@ -209,7 +219,7 @@ class H5MDImageWriter:
             groups: dict[str, Any] = {"": obs}
             n = self._n
             step = np.arange(n, dtype=np.int64)
-            time = np.concatenate(self._times) if self._times else np.zeros(0)
+            time = self.series(next(iter(self._specs)))[0]
             first = None
             for name, (dtype, shape) in self._specs.items():
                 parent = ""
@@ -226,9 +236,7 @@ class H5MDImageWriter:
                 else:  # hard links: one shared sampling grid, as the streaming writer's
                     g.links.create_hard(b"step", first, b"step")
                     g.links.create_hard(b"time", first, b"time")
-                blocks = self._blocks[name]
-                value = np.concatenate(blocks) if blocks else np.zeros((0, *shape), dtype=dtype)
-                _dataset(g, "value", value)
+                _dataset(g, "value", self.series(name)[1])
             h5f.flush(fid, h5f.SCOPE_GLOBAL)
             return fid.get_file_image()
         finally:

@@ -127,7 +127,6 @@ def analyse_file(path: Path, *, eta_collapse: float = 0.5, wall_distance: float 
                  onset_fraction: float = 0.2, cfg=None) -> dict:
     """Collapse side and time, onset time, final X, wall time, stop reason of one run file.
     ``cfg``: its configuration when the caller has it (the file's is not parsed again)."""
-    from piston_cli.analysis.collapse import first_collapse, onset_time
     from piston_cli.io.h5md import read_observable
 
     # only the piston's series and three attributes: read_run would read every attribute and
@@ -139,9 +138,17 @@ def analyse_file(path: Path, *, eta_collapse: float = 0.5, wall_distance: float 
             cfg = from_dict(tomllib.loads(attrs["config"] or ""))
         except (tomllib.TOMLDecodeError, GranpistonError) as exc:
             raise OutputError(f"{path}: cannot analyse the run ({type(exc).__name__}: {exc})") from None
+    return analyse_series(t, x, cfg, attrs["wall_seconds"], attrs["stop_reason"], eta_collapse=eta_collapse,
+                          wall_distance=wall_distance, onset_fraction=onset_fraction)
+
+
+def analyse_series(t, x, cfg, wall, stop_reason, *, eta_collapse: float = 0.5, wall_distance: float | None = None,
+                   onset_fraction: float = 0.2) -> dict:
+    """:func:`analyse_file` of a run's piston series ``(t, x)`` and its wall seconds and stop reason."""
+    from piston_cli.analysis.collapse import first_collapse, onset_time
+
     c = first_collapse(t, x, cfg.Lx, cfg.N1, cfg.N2, cfg.Ly, cfg.sigma,
                        eta_collapse=eta_collapse, wall_distance=wall_distance)
-    wall = attrs["wall_seconds"]
     return dict(
         collapse_side=c.side,
         collapse_time=c.time,
@@ -149,7 +156,7 @@ def analyse_file(path: Path, *, eta_collapse: float = 0.5, wall_distance: float 
         X_final=float(x[-1]) if len(x) else None,
         t_final=float(t[-1]) if len(t) else None,
         wall_seconds=float(wall) if wall is not None else None,
-        stop_reason=attrs["stop_reason"],
+        stop_reason=stop_reason,
     )
 
 
@@ -204,8 +211,8 @@ def _run_locked(cfg, config_toml, out_p, rec, checkpoint_every, flush_seconds, t
             phases["check"] = time.monotonic() - tick
             tick = time.monotonic()
             try:
-                runner.run(cfg, out_p, overwrite=not resume, resume=resume, quiet=True,
-                           checkpoint_every=checkpoint_every, flush_seconds=flush_seconds)
+                summary = runner.run(cfg, out_p, overwrite=not resume, resume=resume, quiet=True,
+                                     checkpoint_every=checkpoint_every, flush_seconds=flush_seconds)
             except RunInterrupted as exc:
                 rec.update(status="interrupted", error=str(exc))
                 return rec
@@ -214,7 +221,11 @@ def _run_locked(cfg, config_toml, out_p, rec, checkpoint_every, flush_seconds, t
             rec["numba_compiled"] = n1[1] - n0[1]
             phases["run"] = time.monotonic() - tick
             tick = time.monotonic()
-        rec.update(analyse_file(out_p, cfg=cfg))
+        if rec["ran"] != "no" and summary.piston is not None:  # written in one piece: no read-back
+            t, x, wall = summary.piston
+            rec.update(analyse_series(t, x, cfg, wall, summary.stop_reason))
+        else:
+            rec.update(analyse_file(out_p, cfg=cfg))
         phases["analyse"] = time.monotonic() - tick
         rec["status"] = "completed"
     except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on

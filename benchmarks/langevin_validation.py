@@ -43,22 +43,12 @@ def _runs(d: Path) -> list[dict]:
 
 
 def piston_temperature(d: Path) -> tuple[list[float], list[int]]:
-    """M <V^2> / <T_gas> at TIMES over the runs still going (sample at or before t)."""
-    num = {t: [] for t in TIMES}
-    den = {t: [] for t in TIMES}
-    for r in _runs(d):
-        run = read_run(d / r["file"])
-        cfg = config.from_dict(__import__("tomllib").loads(run.config_toml))
-        t = run.time
-        for tt in TIMES:
-            if t[-1] < tt:
-                continue
-            i = int(np.searchsorted(t, tt, side="right") - 1)
-            v = run.obs["piston/velocity"][i]
-            Tg = (cfg.N1 * run.obs["left/temperature"][i] + cfg.N2 * run.obs["right/temperature"][i]) / (cfg.N1 + cfg.N2)
-            num[tt].append(cfg.M * v * v)
-            den[tt].append(Tg)
-    return [float(np.mean(num[t]) / np.mean(den[t])) for t in TIMES], [len(num[t]) for t in TIMES]
+    """M <V^2> / <T_gas> at TIMES over the runs still going (sample at or before t):
+    piston_cli.analysis.fluctuations, the definition the fluctuations figure uses."""
+    from piston_cli.analysis import fluctuations
+
+    ens = fluctuations.load(d, grid=np.array(TIMES))
+    return [float(v) for v in ens.piston_temperature], [int(n) for n in ens.going]
 
 
 def mean_curve(files: list[Path], folded: bool, grid: np.ndarray) -> np.ndarray:

@@ -223,19 +223,37 @@ def theory(config, overrides, as_json):
 
 
 @main.command()
-@click.argument("runs", nargs=-1, type=click.Path(dir_okay=False))
+@click.argument("runs", nargs=-1, type=click.Path())
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Write an overlay figure (PDF/PNG by extension).")
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
 @click.option("--eta-collapse", type=click.FloatRange(0.0, 0.9069, min_open=True), default=0.5, show_default=True,
               help="A chamber counts as collapsed when its area fraction reaches this.")
-@click.option("--figure", "figure", type=click.Choice(["3", "5"]), help="The paper's comparison of fig. 3 (Gamma) or fig. 5 (MD vs ODE).")
+@click.option("--figure", "figure", type=click.Choice(["3", "5", "fluctuations"]),
+              help="The paper's comparison of fig. 3 (Gamma) or fig. 5 (MD vs ODE); or 'fluctuations': "
+                   "the collapse statistics and piston temperature of the sweeps RUNS (MD first).")
 @click.option("--data", "data_dir", type=click.Path(file_okay=False), default="data", show_default=True,
               help="With --figure: directory of the runs (reused when their configuration hash matches).")
 @click.option("--seeds", type=click.IntRange(min=1), help="With --figure: MD realizations [default: 8 for fig. 3, 1 for fig. 5].")
 def compare(runs, output, as_json, eta_collapse, figure, data_dir, seeds):
-    """Deviations of RUNS[1:] from RUNS[0]: position, temperatures, collapse, Gamma."""
+    """Deviations of RUNS[1:] from RUNS[0]: position, temperatures, collapse, Gamma. With
+    --figure fluctuations, RUNS are sweep directories (the MD ensemble first)."""
     from piston_cli.errors import GranpistonError
 
+    if figure == "fluctuations":
+        if len(runs) < 2:
+            raise click.UsageError("--figure fluctuations: give two or more sweep directories (the MD ensemble first)")
+        for p in runs:
+            if not Path(p).is_dir():
+                raise GranpistonError(f"{p}: not a sweep directory (--figure fluctuations compares sweeps)")
+        from piston_cli.analysis import fluctuations as fl
+        from piston_cli.figures import fluctuations as fig_fl
+        from piston_cli.figures.common import figure_format
+
+        out = Path(output) if output else Path("fluctuations.png")
+        figure_format(out, ("pdf", "png"), "compare --figure fluctuations")
+        path, d = fig_fl.make(list(runs), out)
+        click.echo(json.dumps(d, indent=2, allow_nan=False) if as_json else fl.format_table(d) + f"\nfigure {path}")
+        return
     if figure is not None:
         if runs:
             raise click.UsageError("--figure takes no RUNS: it uses the scenes in --data")
@@ -246,6 +264,9 @@ def compare(runs, output, as_json, eta_collapse, figure, data_dir, seeds):
         d = fn(Path(data_dir), seeds or (8 if figure == "3" else 1), log)
         click.echo(json.dumps(d, indent=2, allow_nan=False) if as_json else paper.format_figure(d))
         return
+    for p in runs:
+        if Path(p).is_dir():
+            raise GranpistonError(f"{p}: is a directory; give run files (or --figure fluctuations for sweeps)")
     from piston_cli.analysis.compare import compare_runs, format_table
     from piston_cli.io.h5md import read_run
 

@@ -1,21 +1,26 @@
 """Where a sweep's time goes for small runs: prints the cost of each part, per run and once.
 
-Two short scenes: the ODE model of the fig. 1 scene up to t = 1e3, and a 60-disk MD scene of
-2,000 time units. For each, with a warm numba cache:
+Three short scenes: the langevin model of the fig. 2b scene (to the collapse, ~1 ms of kernel),
+the ODE model of the fig. 1 scene up to t = 1e3, and a 60-disk MD scene of 2,000 time units.
+For each, with a warm numba cache:
 
 - ``alone``: the parts of one run measured in this process, one after the other (median of the
-  runs): the run itself (``runner.run``: engine and file writes), creating and closing an empty
-  H5MD file, and the read-back that fills the index (``analyse_file``);
+  runs): the run itself (``runner.run``: engine and file writes; wall and CPU), the engine alone
+  into memory (ode, langevin), creating and closing an empty H5MD file (streaming, and in one
+  piece as short ode/langevin runs are written), and the read-back that fills the index
+  (``analyse_file``);
 - ``pool``: starting the local pool until each worker can take a run (spawn, imports, the
   worker's warm-up), and the warm-up alone as the workers report it;
 - ``parent``: the calling process alone, on 1,000 runs: planning, and a sweep whose tasks return
   at once (the loop, the bookkeeping, the index writes);
 - ``sweep``: a whole ``run_sweep`` of the runs on a fresh pool, its wall time, the median
   ``run_one`` task time and its phases, the index writes, and the rest once the pool start and
-  the tasks (spread over the workers) are taken away: the parent, the process hop, the waiting.
+  the tasks (spread over the workers) are taken away: the parent, the process hop, the waiting;
+- ``cli``: the command ``granpiston sweep fig2b --set model="langevin" --seeds 1000`` itself, in
+  a fresh process on a fresh directory (process start, pool start, plan, runs, index): its wall.
 
-Usage: .venv/bin/python benchmarks/bench_sweep.py [--runs 40] [--workers 2] [--scene ode|md|both|none]
-       [--parent-runs 1000]. With PYTHONPATH set, the piston_cli found there is measured (e.g. an
+Usage: .venv/bin/python benchmarks/bench_sweep.py [--runs 40] [--workers 2]
+       [--scene langevin|ode|md|all|none] [--parent-runs 1000] [--cli-seeds 1000]. With PYTHONPATH set, the piston_cli found there is measured (e.g. an
        older checkout, for before/after figures); its numba cache must be warm.
 """
 
@@ -34,6 +39,7 @@ if "PYTHONPATH" not in os.environ:  # else the tree given there (e.g. an older c
     sys.path.insert(0, str(ROOT))
 
 SCENES = {
+    "langevin": ("fig2b", ['model="langevin"']),
     "ode": ("ode_fig1", ["t_end=1e3"]),
     "md": ("fig1",
            ["N1=30", "N2=30", "Lx=30.0", "Ly=15.0", "M=50.0", "alpha=0.9", "t_end=2000.0",
@@ -56,12 +62,14 @@ def alone(scene: str, runs: int, tmp: Path) -> dict:
     from piston_cli.config import from_dict
     import tomllib
 
-    t_run, t_file, t_an = [], [], []
+    t_run, t_file, t_an, t_eng, t_one, c_run = [], [], [], [], [], []
     for i, spec in enumerate(plan.runs):
         cfg = from_dict(tomllib.loads(spec.config_toml))
         out = tmp / f"alone-{scene}-{i}.h5"
         t0 = time.perf_counter()
+        c0 = time.process_time()
         runner.run(cfg, out, quiet=True)
+        c1 = time.process_time()
         t1 = time.perf_counter()
         analyse_file(out)
         t2 = time.perf_counter()
@@ -69,11 +77,74 @@ def alone(scene: str, runs: int, tmp: Path) -> dict:
                         seed=cfg.seed, version="bench", box=(cfg.Lx, cfg.Ly)) as w:
             w.close("completed", "t_end")
         t3 = time.perf_counter()
+        one = _one_piece_file(tmp / f"one-{scene}-{i}.h5", runner, spec.config_toml, cfg)
+        eng = _engine_alone(cfg)
         if i:  # the first run of the process pays imports
             t_run.append(t1 - t0)
+            c_run.append(c1 - c0)
             t_an.append(t2 - t1)
             t_file.append(t3 - t2)
-    return dict(run=statistics.median(t_run), file=statistics.median(t_file), analyse=statistics.median(t_an))
+            t_one.append(one)
+            t_eng.append(eng)
+    med = lambda v: statistics.median(v) if v and None not in v else None
+    return dict(run=med(t_run), run_cpu=med(c_run), file=med(t_file), analyse=med(t_an), one_piece=med(t_one),
+                engine=med(t_eng))
+
+
+def _one_piece_file(path, runner, config_toml, cfg):
+    """Seconds to write an empty file in one piece (io/h5md_image.py), None if this tree has none."""
+    try:
+        from piston_cli.io.h5md_image import H5MDImageWriter
+    except ImportError:
+        return None
+    t = time.perf_counter()
+    with H5MDImageWriter(path, observables=runner.ODE_OBSERVABLES, config_toml=config_toml, seed=cfg.seed,
+                         version="bench") as w:
+        w.close("completed", "t_end")
+    return time.perf_counter() - t
+
+
+def _engine_alone(cfg):
+    """Seconds of the engine alone into memory (no file): the physics of one run; None for MD."""
+    from piston_cli.md.sink import MemoryWriter
+    from piston_cli.sampling import sample_times
+
+    times = sample_times(cfg.record, cfg.t_end, cfg.t_start)
+    t = time.perf_counter()
+    if cfg.model == "langevin":
+        from piston_cli import langevin
+
+        langevin.run_langevin(cfg, times, MemoryWriter())
+    elif cfg.model == "ode":
+        from piston_cli import ode
+
+        ode.run_ode(cfg, times, MemoryWriter())
+    else:
+        return None
+    return time.perf_counter() - t
+
+
+def cli_sweep(seeds: int, workers: int, tmp: Path) -> tuple[float, float, str]:
+    """Wall and CPU seconds of the whole command, process start included, on a fresh directory:
+    granpiston sweep fig2b --set model="langevin" --seeds K -o DIR --workers W."""
+    import subprocess
+
+    out = tmp / f"cli-{seeds}"
+    cmd = [sys.executable, "-m", "piston_cli", "sweep", "fig2b", "--set", 'model="langevin"', "--seeds", str(seeds),
+           "-o", str(out), "--workers", str(workers)]
+    import resource
+
+    env = dict(os.environ)
+    env.setdefault("PYTHONPATH", str(ROOT))
+    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    wall = time.perf_counter() - t
+    ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if r.returncode != 0:
+        raise SystemExit(f"the sweep failed ({r.returncode}): {r.stderr.strip()}")
+    cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)  # the command and its workers
+    return wall, cpu, r.stdout.strip().splitlines()[-1]
 
 
 def _pool(workers: int, scene: str):
@@ -163,11 +234,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=40)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--scene", choices=("ode", "md", "both", "none"), default="both")
+    ap.add_argument("--scene", choices=("langevin", "ode", "md", "all", "none"), default="all")
     ap.add_argument("--parent-runs", type=int, default=1000, help="runs of the parent-only sweep (0: skip)")
+    ap.add_argument("--cli-seeds", type=int, default=1000,
+                    help='seeds of the timed command granpiston sweep fig2b --set model="langevin" (0: skip)')
     a = ap.parse_args()
     os.environ.setdefault("GRANPISTON_PRECOMPILE", "0")
-    scenes = {"both": ("ode", "md"), "none": ()}.get(a.scene, (a.scene,))
+    scenes = {"all": ("langevin", "ode", "md"), "none": ()}.get(a.scene, (a.scene,))
     print(f"sweep overhead, {a.runs} runs per scene, {a.workers} workers, {os.cpu_count()} CPUs, "
           f"load average {os.getloadavg()[0]:.1f}")
     with tempfile.TemporaryDirectory(prefix="granpiston-bench-sweep-") as d:
@@ -184,7 +257,11 @@ def main() -> None:
             rest = sw["wall"] - spread - up  # the parent, the process hop, idle workers at the end
             print(f"{scene}: pool start (spawn, imports, warm-up) {_ms(up)}" +
                   (f"; MD warm-up alone {_ms(max(warm))} per worker" if scene == "md" else ""))
-            print(f"{scene}: alone: run {_ms(al['run'])}, empty file {_ms(al['file'])}, read-back {_ms(al['analyse'])}")
+            extra = f", engine alone {_ms(al['engine'])}" if al["engine"] is not None else ""
+            print(f"{scene}: alone: run {_ms(al['run'])} (CPU {_ms(al['run_cpu'])}){extra}, "
+                  f"empty streaming file {_ms(al['file'])}"
+                  + (f", empty one-piece file {_ms(al['one_piece'])}" if al["one_piece"] is not None else "")
+                  + f", read-back {_ms(al['analyse'])}")
             print(f"{scene}: sweep wall {sw['wall']:.2f} s = {_ms(sw['wall'] / a.runs)} per run; "
                   f"task {_ms(sw['task'])} per run (median; max {_ms(sw['task_max'])}); plan {_ms(sw['plan'])}; "
                   f"index {sw['index_writes']} writes, {_ms(sw['index_seconds'])} in all")
@@ -193,6 +270,13 @@ def main() -> None:
             print(f"{scene}: the rest (parent, process hop, waiting) {_ms(rest / a.runs)} per run; the share of the sweep wall "
                   f"beyond the runs themselves (runner.run alone, spread over the workers): "
                   f"{1 - al['run'] * a.runs / a.workers / sw['wall']:.0%}")
+        if a.cli_seeds:
+            load0 = os.getloadavg()[0]
+            wall, cpu, line = cli_sweep(a.cli_seeds, a.workers, tmp)
+            print(f'granpiston sweep fig2b --set model="langevin" --seeds {a.cli_seeds} --workers {a.workers}: '
+                  f"wall {wall:.1f} s, process start included ({_ms(wall / a.cli_seeds)} per run); CPU of the "
+                  f"command and its workers {cpu:.1f} s; load average {load0:.1f} before, {os.getloadavg()[0]:.1f} after")
+            print(f"  {line}")
 
 if __name__ == "__main__":
     main()

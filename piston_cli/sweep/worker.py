@@ -86,11 +86,17 @@ def _warm_langevin() -> None:
     import numpy as np
 
     from piston_cli import langevin
-    from piston_cli.md.sink import MemoryWriter
+
+    class Discard:  # not md.sink.MemoryWriter: importing piston_cli.md costs ~0.4 s
+        def append(self, times, values):
+            pass
+
+        def set_attrs(self, **attrs):
+            pass
 
     cfg = from_dict(dict(model="langevin", N1=4, N2=4, alpha=0.9, M=10.0, Lx=12.0, Ly=6.0, T1=1.0, T2=1.0,
                          t_end=10.0, seed=1))
-    langevin.run_langevin(cfg, np.array([0.0, 1.0, 10.0]), MemoryWriter())
+    langevin.run_langevin(cfg, np.array([0.0, 1.0, 10.0]), Discard())
 
 
 def pool_initializer(models: Sequence[str] = ("md",)) -> None:

@@ -138,7 +138,8 @@ def cli_sweep(seeds: int, workers: int, tmp: Path) -> tuple[float, float, str]:
     env.setdefault("PYTHONPATH", str(ROOT))
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    # cwd: not this checkout, which ``python -m`` would put first on sys.path over PYTHONPATH
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tmp)
     wall = time.perf_counter() - t
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if r.returncode != 0:

@@ -176,11 +176,13 @@ def run(
     flush_seconds: float = 30.0,
     progress_stream=None,
     extra_attrs: dict | None = None,
+    config_toml: str | None = None,
 ) -> RunSummary:
-    """Run one configuration into ``out`` (H5MD). Raises GranpistonError subclasses on bad input."""
+    """Run one configuration into ``out`` (H5MD). Raises GranpistonError subclasses on bad input.
+    ``config_toml``: ``to_toml(cfg)`` when the caller has it already (a sweep's worker)."""
     out = Path(out)
     check_output(out, overwrite=overwrite, resume=resume)
-    config_toml = to_toml(cfg)
+    config_toml = to_toml(cfg) if config_toml is None else config_toml
     ckpt = checkpoint_path(out)
 
     wall_before = 0.0  # wall seconds of the sessions before a resume

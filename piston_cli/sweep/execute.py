@@ -227,7 +227,7 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
     finished: queue.SimpleQueue = queue.SimpleQueue()  # futures, as they finish
 
     def submit(specs: list[RunSpec]) -> Future:
-        items = [(spec.config_toml, str(out_dir / spec.file)) for spec in specs]
+        items = [(spec.config_toml, str(out_dir / spec.file), spec.config) for spec in specs]
         fut = pool.submit(run_batch, items, checkpoint_every, flush_seconds, task)
         futures[fut] = specs
         fut.add_done_callback(finished.put)

@@ -27,6 +27,8 @@ class RunSpec:
     file: str  # file name inside DIR
     config_toml: str  # the resolved configuration (seed included)
     model: str = "md"  # its model (kept here: parsing the TOML again costs ~2 ms a run)
+    #: the parsed configuration (to_toml(config) == config_toml), handed to the worker with it
+    config: Any = field(default=None, repr=False, compare=False)
 
 
 @dataclass
@@ -149,7 +151,7 @@ def plan_sweep(config_path: str | Path, vary: Sequence[str] | Mapping[str, list[
             if h in seen:
                 raise ConfigError(f"sweep points {seen[h]} and {label} resolve to the same configuration")
             seen[h] = label
-            plan.runs.append(RunSpec(point, dict(zip(keys, combo)), r, s, h, f"{h}.h5", run_toml, cfg.model))
+            plan.runs.append(RunSpec(point, dict(zip(keys, combo)), r, s, h, f"{h}.h5", run_toml, cfg.model, cfg))
     return plan
 
 

@@ -166,16 +166,19 @@ def analyse_series(t, x, cfg, wall, stop_reason, *, eta_collapse: float = 0.5, w
     )
 
 
-def run_one(config_toml: str, out: str, checkpoint_every: float = 60.0, flush_seconds: float = 30.0) -> dict:
+def run_one(config_toml: str, out: str, checkpoint_every: float = 60.0, flush_seconds: float = 30.0,
+            cfg=None) -> dict:
     """Run (or resume, or just analyse) one run of a sweep. Executed in a worker; never raises
-    for a run's own failure: the record says ``failed`` with the error message."""
+    for a run's own failure: the record says ``failed`` with the error message. ``cfg``: the
+    configuration ``config_toml`` is the TOML of, when the caller has it (not parsed again)."""
     t0 = time.monotonic()
     out_p = Path(out)
     rec: dict[str, Any] = dict(file=out_p.name, pid=os.getpid(), host=_hostname())
-    try:  # parsed once here (~2 ms a time); a bad configuration fails the run below
-        cfg = from_dict(tomllib.loads(config_toml))
-    except Exception as exc:  # noqa: BLE001
-        cfg = exc
+    if cfg is None:
+        try:  # parsed once here (~1 ms a time); a bad configuration fails the run below
+            cfg = from_dict(tomllib.loads(config_toml))
+        except Exception as exc:  # noqa: BLE001
+            cfg = exc
     try:  # a no-op once the pool's initializer (or an earlier task on a dask worker) warmed it
         warm = warm_worker((getattr(cfg, "model", "md"),))
         rec["warm_seconds"] = warm["warm_seconds"]
@@ -218,7 +221,8 @@ def _run_locked(cfg, config_toml, out_p, rec, checkpoint_every, flush_seconds, t
             tick = time.monotonic()
             try:
                 summary = runner.run(cfg, out_p, overwrite=not resume, resume=resume, quiet=True,
-                                     checkpoint_every=checkpoint_every, flush_seconds=flush_seconds)
+                                     checkpoint_every=checkpoint_every, flush_seconds=flush_seconds,
+                                     config_toml=config_toml)
             except RunInterrupted as exc:
                 rec.update(status="interrupted", error=str(exc))
                 return rec
@@ -241,13 +245,16 @@ def _run_locked(cfg, config_toml, out_p, rec, checkpoint_every, flush_seconds, t
     return rec
 
 
-def run_batch(items: Sequence[tuple[str, str]], checkpoint_every: float = 60.0, flush_seconds: float = 30.0,
+def run_batch(items: Sequence[tuple], checkpoint_every: float = 60.0, flush_seconds: float = 30.0,
               task=run_one) -> list[dict]:
-    """Run several runs of a sweep, ``(config_toml, out)`` each, one after the other in this
-    worker (``task`` each, :func:`run_one` by default); their records, in order. For runs of a few
-    ms each a task per run would cost more in process hops and bookkeeping than the runs. Once the
-    sweep is stopped (its stop file), the runs not started yet come back pending (run_one)."""
-    return [task(config_toml, out, checkpoint_every, flush_seconds) for config_toml, out in items]
+    """Run several runs of a sweep, ``(config_toml, out, cfg)`` each, one after the other in this
+    worker (``task(config_toml, out, checkpoint_every, flush_seconds)`` each, :func:`run_one`
+    with the parsed ``cfg`` by default); their records, in order. For runs of a few ms each a task
+    per run would cost more in process hops and bookkeeping than the runs. Once the sweep is
+    stopped (its stop file), the runs not started yet come back pending (run_one)."""
+    if task is run_one:
+        return [run_one(toml, out, checkpoint_every, flush_seconds, cfg) for toml, out, cfg in items]
+    return [task(toml, out, checkpoint_every, flush_seconds) for toml, out, _ in items]
 
 
 TEST_KILL_ENV = "GRANPISTON_TEST_KILL_RUN"

@@ -225,6 +225,9 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
     crashes: dict[str, int] = {}  # run hash -> times the worker running it died
 
     finished: queue.SimpleQueue = queue.SimpleQueue()  # futures, as they finish
+    # runs resubmitted after a crash: one that had finished before its batch broke comes back
+    # "ran": "no" (its file is complete) and was still run by this call
+    redone: set[str] = set()
 
     def submit(specs: list[RunSpec]) -> Future:
         items = [(spec.config_toml, str(out_dir / spec.file), spec.config) for spec in specs]
@@ -251,10 +254,11 @@ def _run_sweep_locked(plan, out_dir, executor, checkpoint_every, flush_seconds, 
                         if not is_broken(fut):
                             ran += _collect(fut, futures[fut], index, records, prog)
                     again = after_crash(victims, codes, crashes, out_dir, index, records, prog)
+                    redone.update(spec.hash for spec in again)
                     pending = {submit(b) for b in _batches(again, slots)}
                 else:
                     for fut in done:
-                        ran += _collect(fut, futures[fut], index, records, prog)
+                        ran += _collect(fut, futures[fut], index, records, prog, redone)
                 now = time.monotonic()
                 if now - last_show >= 0.5 or not pending:  # the per-run scans, twice a second
                     last_show = now
@@ -337,8 +341,9 @@ def _batches(specs: list[RunSpec], slots: int | None) -> list[list[RunSpec]]:
     return md + [cheap[i:i + size] for i in range(0, len(cheap), size)]
 
 
-def _collect(fut: Future, specs: list[RunSpec], index: Index, records: list, prog: _Progress) -> int:
-    """Record a finished task's runs in the index; returns how many of them ran."""
+def _collect(fut: Future, specs: list[RunSpec], index: Index, records: list, prog: _Progress,
+             redone: set[str] = frozenset()) -> int:
+    """Record a finished task's runs in the index; returns how many of them ran (in this call)."""
     if fut.cancelled():
         return 0
     try:
@@ -352,7 +357,7 @@ def _collect(fut: Future, specs: list[RunSpec], index: Index, records: list, pro
         index.update(spec.hash, rec)
         if rec.get("status") in ("completed", "failed"):
             prog.done_here += 1
-        ran += 1 if rec.get("ran") in ("started", "resumed") else 0
+        ran += 1 if rec.get("ran") in ("started", "resumed") or (rec.get("ran") == "no" and spec.hash in redone) else 0
     index.write(force=False)
     return ran
 

@@ -4,7 +4,9 @@ This is the only place that decides when an output file is touched:
 1. everything that can fail on bad input (configuration, output path, MD initial placement) is
    checked before the file is created or an old one removed, so a failed start leaves any
    existing output untouched;
-2. the file is created with status "running", samples stream into it as the engine goes;
+2. the file is created with status "running", samples stream into it as the engine goes (a
+   short ode or langevin run, recomputed rather than resumed, is written in one piece when it
+   ends instead: io/h5md_image.py);
 3. SIGINT/SIGTERM only set a flag: the engine ends at its next block boundary, writes its
    checkpoint (MD), the file is marked "interrupted" and the run can be resumed with --resume;
 4. any other failure marks the file "failed" and is reported as one line.
@@ -18,6 +20,7 @@ import signal
 import sys
 import time
 from contextlib import contextmanager
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -113,6 +116,9 @@ class RunSummary:
     #: wall seconds of the simulation itself (the MD engine's run_md: no imports, placement or
     #: output set-up), over which the rate is given; None: over wall_seconds
     sim_seconds: float | None = None
+    #: (time, X, file wall seconds) as written, for a file written in one piece: the sweep's
+    #: analysis takes them from here instead of reading the file back
+    piston: tuple | None = dataclasses.field(default=None, repr=False, compare=False)
 
     def text(self) -> str:
         parts = [f"{self.model.upper()} run {self.status} ({self.stop_reason}) at t = {self.t_final:.6g}"]
@@ -170,11 +176,13 @@ def run(
     flush_seconds: float = 30.0,
     progress_stream=None,
     extra_attrs: dict | None = None,
+    config_toml: str | None = None,
 ) -> RunSummary:
-    """Run one configuration into ``out`` (H5MD). Raises GranpistonError subclasses on bad input."""
+    """Run one configuration into ``out`` (H5MD). Raises GranpistonError subclasses on bad input.
+    ``config_toml``: ``to_toml(cfg)`` when the caller has it already (a sweep's worker)."""
     out = Path(out)
     check_output(out, overwrite=overwrite, resume=resume)
-    config_toml = to_toml(cfg)
+    config_toml = to_toml(cfg) if config_toml is None else config_toml
     ckpt = checkpoint_path(out)
 
     wall_before = 0.0  # wall seconds of the sessions before a resume
@@ -234,7 +242,11 @@ def run(
         prepared, species = None, None
 
     from piston_cli.io.h5md import H5MDWriter
+    from piston_cli.io import h5md_image
 
+    # a short run of a model that is recomputed rather than resumed is written in one piece when
+    # it ends (io/h5md_image.py: a few ms instead of tens); MD runs and long runs stream
+    one_piece = cfg.model != "md" and len(times) <= h5md_image.MAX_SAMPLES
     if not resume:
         for path in (out, ckpt):
             if path.exists():
@@ -249,7 +261,10 @@ def run(
         control.progress = bar
 
     try:
-        writer = H5MDWriter(
+        writer = h5md_image.H5MDImageWriter(
+            out, observables=obs_spec, config_toml=config_toml, seed=cfg.seed, version=__version__,
+            box=(cfg.Lx, cfg.Ly),
+        ) if one_piece else H5MDWriter(
             out,
             observables=obs_spec,
             config_toml=config_toml,
@@ -306,6 +321,7 @@ def run(
         resumed=resume,
         compiled=_numba_compiled() if cfg.model == "md" else 0,
         sim_seconds=result.wall_seconds,
+        piston=(*writer.series("piston/position"), writer.attr("wall_seconds")) if one_piece else None,
     )
     if status == "interrupted":
         exc = RunInterrupted(

@@ -134,9 +134,8 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
-from piston_cli import hard_disks
+from piston_cli import hard_disks, ode_solver
 from piston_cli.config import RunConfig
 from piston_cli.hard_disks import (_ETA_SPAN, ETA_CLOSE_PACKING, ETA_SWITCH,  # noqa: F401 (re-exported)
                                    eta_regularized, henderson_g, henderson_Z)
@@ -749,7 +748,7 @@ def run_ode(cfg: RunConfig, times: np.ndarray, sink, control=None, params: OdePa
         if yielder.h is not None:
             opts["first_step"] = min(yielder.h, t_bound - t)
         with np.errstate(over="ignore", under="ignore"):
-            res = solve_ivp(
+            res = _solver(use)(
                 fun, (t, t_bound), y, method=use, t_eval=times[i:j], events=events,
                 rtol=rtol, atol=atol, **opts,
             )
@@ -871,6 +870,20 @@ def run_ode(cfg: RunConfig, times: np.ndarray, sink, control=None, params: OdePa
         n_bounces=n_bounces,
         collapse_time_extrapolated=None if collapse_extrap is None else float(collapse_extrap),
     )
+
+
+#: Integrators that need no scipy (ode_solver.py): importing scipy.integrate alone costs 0.5-0.7 s,
+#: over the start-up budget of a small run. The other methods are scipy's (:func:`_solver`).
+SOLVERS = {"DOP853": ode_solver.solve}
+
+
+def _solver(method: str):
+    """The solve_ivp-like function for ``method``: ode_solver's DOP853, else scipy's solve_ivp
+    (imported here, only by the runs that use Radau, BDF, LSODA or RK45, or switch to Radau)."""
+    solve = SOLVERS.get(method)
+    if solve is None:
+        from scipy.integrate import solve_ivp as solve
+    return solve
 
 
 def _extrapolate_collapse(p: OdeParams, t: float, y, side: str) -> float | None:

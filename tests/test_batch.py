@@ -136,12 +136,18 @@ def _imported_by_run(tmp_path, text):
     return set(json.loads(out.stdout.strip().splitlines()[-1]))
 
 
+# the fig. 1 scene, and a collapse of the colder side (a terminal event, the collapse extrapolation)
+COLLAPSE = ODE.replace("T2 = 1.0", "T2 = 0.8").replace("alpha = 0.99", "alpha = 0.95").replace("t_end = 2000.0", "t_end = 1.0e6")
+
+
 @pytest.mark.timeout(600)
-def test_ode_run_imports_no_md_and_no_plotting(tmp_path):
-    mods = _imported_by_run(tmp_path, ODE)
-    assert "scipy.integrate" in mods and "piston_cli.ode" in mods  # the check sees imports
-    unwanted = {m for m in mods if m.split(".")[0] in ("numba", "llvmlite", "matplotlib")
-                or m.startswith("piston_cli.md") or m in ("piston_cli.theory", "scipy.signal", "scipy.ndimage")}
+@pytest.mark.parametrize("text", [ODE, COLLAPSE], ids=["fig1", "collapse"])
+def test_ode_run_imports_no_md_no_scipy_and_no_plotting(tmp_path, text):
+    mods = _imported_by_run(tmp_path, text)
+    assert "piston_cli.ode" in mods and "piston_cli.ode_solver" in mods  # the check sees imports
+    # no scipy at all: DOP853 is piston_cli.ode_solver (scipy.integrate's import alone is 0.5 s)
+    unwanted = {m for m in mods if m.split(".")[0] in ("numba", "llvmlite", "matplotlib", "scipy")
+                or m.startswith("piston_cli.md") or m == "piston_cli.theory"}
     assert not unwanted, sorted(unwanted)
 
 

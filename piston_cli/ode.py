@@ -1,7 +1,8 @@
 """The macroscopic model: paper eqs. 1-3 ("ideal") and the enskog closure (docs/theory.md 1-2).
 
 Right-hand sides are pure functions of the state; :func:`run_ode` is the one driver, built on
-``scipy.integrate.solve_ivp``, that streams the recorded observables into a sink.
+the DOP853 integrator of :mod:`piston_cli.ode_solver` (scipy's ``solve_ivp`` for the other
+methods), that streams the recorded observables into a sink.
 
 Physics (k_B = 1, lengths in sigma, masses in m)
 -------------------------------------------------
@@ -65,7 +66,7 @@ collapse), so the solver works in variables in which one tolerance means the sam
   disks; dominated by the colder one, whose temperature sets the velocity scale near its
   collapse, where v ~ sqrt(T_1)). It keeps O(1) relative size as the whole system cools.
 * D: dissipated energy, in absolute terms.
-Tolerances passed to solve_ivp (per component): q, u_i: atol = cfg.ode.rtol (relative precision
+Tolerances passed to the integrator (per component): q, u_i: atol = cfg.ode.rtol (relative precision
 of the underlying positive quantity), rtol = 100 eps; w: rtol = cfg.ode.rtol, atol = cfg.ode.atol
 times the running velocity scale max(sqrt(m/M), max |w| over the last chunk); D: rtol =
 cfg.ode.rtol, atol = cfg.ode.atol times the initial total energy.
@@ -98,10 +99,18 @@ attribute ``stiff_switches`` counts these. Over t_end = 1e12 that corner stays e
 oscillation is resolved even by Radau): it streams and can be interrupted, but does not finish in
 seconds.
 
+Integrators: DOP853 is :mod:`piston_cli.ode_solver`, a numpy-only implementation that follows
+``scipy.integrate.solve_ivp``'s DOP853 operation for operation (a run gives the same numbers to the
+last bit; tests/test_ode_solver.py). The reason is the import: ``scipy.integrate`` costs 0.5-0.7 s
+to import (its package imports scipy.optimize, special, sparse and linalg), more than the 0.6 s
+start-up budget of a whole small run (docs/startup.md); a DOP853 run imports no scipy at all.
+RK45, Radau, BDF, LSODA and the stiffness fallback are scipy's ``solve_ivp``, imported when a run
+first needs one of them (:func:`_solver`).
+
 Chunking, streaming, interruption
 ----------------------------------
-solve_ivp is called once per chunk of at most ``CHUNK_SAMPLES`` sample times, and each call is also
-cut after ``CHUNK_SECONDS`` of wall time (a terminal "yield" event, which also fires on
+The integrator is called once per chunk of at most ``CHUNK_SAMPLES`` sample times, and each call is
+also cut after ``CHUNK_SECONDS`` of wall time (a terminal "yield" event, which also fires on
 ``control.stop_requested``), so long runs (t_end = 1e12, or alpha = 1 oscillating forever) stream
 their samples and can be interrupted a few times per second. Samples come from the solver's dense
 output at the sample times (t_eval). Between calls the driver appends the new samples to the sink,
@@ -166,9 +175,9 @@ ETA_RANGE = 0.6  # the fluid formulas are good to 1-2 % up to here (docs/theory.
 COLLAPSE_LENGTH = 1e-14  # l_i / L_acc at which a chamber counts as collapsed
 COLLAPSE_ENERGY = 1e-250  # E_i / E_i(0) at which a chamber counts as collapsed (underflow guard)
 WALL_BOUNCE = 1e-10  # l_i / L_acc at which the piston bounces off the wall of an empty chamber
-CHUNK_SAMPLES = 256  # sample times per solve_ivp call
-CHUNK_SECONDS = 0.2  # wall seconds per solve_ivp call (then the driver polls and reports)
-_RTOL_MIN = 100 * np.finfo(float).eps  # solve_ivp refuses smaller relative tolerances
+CHUNK_SAMPLES = 256  # sample times per integrator call
+CHUNK_SECONDS = 0.2  # wall seconds per integrator call (then the driver polls and reports)
+_RTOL_MIN = ode_solver.RTOL_MIN  # the integrators raise smaller relative tolerances to this
 
 # --------------------------------------------------------------------------------------------
 # Parameters
@@ -538,11 +547,12 @@ def _event(fun, terminal: bool, direction: float):
 
 
 class _Yield:
-    """Terminal event that ends a solve_ivp call after a wall-time budget or on a stop request.
+    """Terminal event that ends an integrator call after a wall-time budget or on a stop request.
 
     It returns +1 until it fires; at that call (time t*) it returns 0 and afterwards t* - t, so
-    solve_ivp's root finder puts the event at t* exactly (the end of the current step). It also
-    remembers the last step size, to restart the next call without a new initial-step search.
+    the event root finder (Brent's) puts the event at t* exactly (the end of the current step).
+    It also remembers the last step size, to restart the next call without a new initial-step
+    search.
     """
 
     terminal = True

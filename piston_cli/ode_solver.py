@@ -295,6 +295,8 @@ def solve(fun, t_span, y0, method: str = "DOP853", t_eval=None, events=None, rto
     y0 = np.asarray(y0).astype(float, copy=False)
     if y0.ndim != 1 or not np.all(np.isfinite(y0)):
         raise ValueError("y0 must be a finite 1-d state")
+    if isinstance(rtol, (list, tuple)):
+        rtol = np.asarray(rtol, dtype=float)
     if np.any(rtol < RTOL_MIN):
         rtol = np.maximum(rtol, RTOL_MIN)
     atol = np.asarray(atol)

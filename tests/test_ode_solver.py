@@ -5,7 +5,6 @@ collapse), the stiffness fallback to scipy's Radau, and an ODE run that imports 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np

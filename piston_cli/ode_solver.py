@@ -7,11 +7,12 @@ small ODE run (docs/startup.md). This module needs numpy only.
 
 The method (E. Hairer, S. P. Norsett, G. Wanner, Solving Ordinary Differential Equations I, 2nd
 ed., 1993, section II.10): Dormand and Prince's explicit Runge-Kutta pair of order 8 with 12
-stages, the error estimate combining the embedded 5th- and 3rd-order formulas (eq. II.10.14), the
-7th-order dense output from 3 extra stages, step-size control
-h_new = h min(10, max(0.2, 0.9 err^(-1/8))) (no increase right after a rejection), and the initial
-step of Hairer et al.'s algorithm (section II.4). Tolerances are per component: the error of
-component k is measured against atol_k + rtol_k max(|y_k|, |y_k,new|).
+stages, the error estimate combining the embedded 5th- and 3rd-order formulas, the 7th-order
+dense output from 3 extra stages, the step-size control h_new = h min(10, 0.9 err^(-1/8)) after an
+accepted step (no increase right after a rejection) and h max(0.2, 0.9 err^(-1/8)) after a
+rejected one (err: the RMS of the error over its tolerance), and the initial step of Hairer et
+al.'s algorithm (section II.4). Tolerances are per component: the error of component k is
+measured against atol_k + rtol_k max(|y_k|, |y_k,new|).
 
 Events: a function g(t, y) with attributes ``terminal`` (stop at its first root) and ``direction``
 (< 0: only roots where g falls, > 0: rises, 0: both) is evaluated at the end of each step; a sign
@@ -19,7 +20,7 @@ change brackets a root, which :func:`find_root` locates on the dense output to ~
 
 The arithmetic is solve_ivp's for DOP853 (scipy 1.17) operation for operation -- the same
 products with numpy, the same norms, factors and root finder -- so a run gives the same numbers
-to the last bit (tests/test_ode_solver.py compares them). Only forward integration (t_bound > t0)
+to the last bit (tests/test_ode_solver.py compares them). Only forward integration (t_bound >= t0)
 is supported: that is all the ODE driver needs.
 """
 
@@ -133,7 +134,8 @@ class _Dop853:
         return np.asarray(self.fun(t, y), dtype=float)
 
     def _initial_step(self) -> float:
-        """Hairer et al. II.4: a step with |h f'| and |h^8 y^(8)| ~ 0.01 of the tolerance."""
+        """Hairer et al. II.4, starting step size: h0 = 0.01 |y| / |f|, an Euler step of h0 for
+        |y''|, then min(100 h0, (0.01 / max(|f|, |y''|))^(1/8)); norms scaled by the tolerance."""
         t0, y0, f0 = self.t, self.y, self.f
         if self.n == 0:
             return math.inf
@@ -154,7 +156,8 @@ class _Dop853:
         return min(100 * h0, h1, span)
 
     def _error_norm(self, h: float, scale: np.ndarray) -> float:
-        """Hairer et al. eq. II.10.14: |err5|^2 / sqrt(|err5|^2 + 0.01 |err3|^2), RMS over n."""
+        """Hairer et al. II.10 (dop853.f): |h| |err5|^2 / sqrt(n (|err5|^2 + 0.01 |err3|^2)), the
+        two embedded estimates scaled by the tolerance; < 1 accepts the step."""
         Kt = self._Kt[N_STAGES + 1]
         e5 = np.dot(Kt, _E5) / scale
         e3 = np.dot(Kt, _E3) / scale

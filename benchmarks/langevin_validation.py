@@ -88,6 +88,232 @@ def trajectory_table(md: Path, others: list[Path], folded: bool, t_end: float) -
             + "\n".join(rows))
 
 
+def _files(d: Path) -> list[Path]:
+    return [d / r["file"] for r in _runs(d)] if d.is_dir() else [d]
+
+
+def window_edges(md: Path, t_end: float) -> list[float]:
+    """The fig. 5 trajectory's phases from the MD mean X(t): t = 1; its first maximum (the
+    approach to the pressure balance ends); its last extremum (the oscillations end); a quarter of
+    the MD runs collapsed (the drift ends); three quarters collapsed (the collapse ends); t_end.
+    Collapse: the default criterion (sweep_stats)."""
+    grid = np.logspace(0, math.log10(t_end), 701)
+    F = mean_curve(_files(md), False, grid)
+    ext = zigzag(F, 0.3)
+    ct = sweep_stats(md)["points"][0]["collapse_time"]
+    return [1.0, float(grid[ext[0]]), float(grid[ext[-1]]), float(ct["q1"]), float(ct["q3"]), t_end]
+
+
+def decomposition_table(md: Path, others: list[Path], t_end: float, edges: list[float]) -> str:
+    """E_traj split by time window: E_w = sqrt(sum over the window's grid points of (F - F_MD)^2 /
+    141), so that the windows' E_w^2 add up to E_traj^2; with each window's own rms in brackets."""
+    grid = np.logspace(0, math.log10(t_end), 141)
+    ref = mean_curve(_files(md), False, grid)
+    win = np.clip(np.searchsorted(edges, grid, side="right") - 1, 0, len(edges) - 2)
+    head = ("| method | E_traj | " + " | ".join(f"{edges[k]:.3g}-{edges[k + 1]:.3g}" for k in range(len(edges) - 1))
+            + " |\n|---|---|" + "---|" * (len(edges) - 1))
+    rows = []
+    for d in others:
+        d2 = (mean_curve(_files(d), False, grid) - ref) ** 2
+        cells = [f"{math.sqrt(d2[win == k].sum() / grid.size):.2f} ({math.sqrt(d2[win == k].mean()):.2f})"
+                 for k in range(len(edges) - 1)]
+        rows.append(f"| {d.name} | {math.sqrt(d2.mean()):.2f} | " + " | ".join(cells) + " |")
+    return (f"grid points per window: {[int((win == k).sum()) for k in range(len(edges) - 1)]}\n\n"
+            + head + "\n" + "\n".join(rows))
+
+
+def ensemble(files: list[Path], grid: np.ndarray) -> dict[str, np.ndarray]:
+    """X, V, T1, T2 of each run on the grid (runs x grid; the sample at or before t; after a
+    run's stop X and T_i hold their last value and V is 0)."""
+    out = {k: np.empty((len(files), grid.size)) for k in ("X", "V", "T1", "T2")}
+    for j, f in enumerate(files):
+        run = read_run(f, particles=False)
+        i = np.clip(np.searchsorted(run.time, grid, side="right") - 1, 0, run.time.size - 1)
+        for k, o in (("X", "piston/position"), ("V", "piston/velocity"), ("T1", "left/temperature"),
+                     ("T2", "right/temperature")):
+            out[k][j] = run.obs[o][i]
+        out["V"][j, grid > run.time[-1]] = 0.0
+    return out
+
+
+def zigzag(x: np.ndarray, delta: float) -> list[int]:
+    """Indices of the alternating extrema of x whose swings exceed delta (a hysteresis of delta
+    against the noise)."""
+    ext, k, up = [], 0, None
+    for i in range(1, x.size):
+        if up is None:
+            if abs(x[i] - x[0]) > delta:
+                up = x[i] > x[0]
+                k = i
+            continue
+        if (x[i] > x[k]) == up and x[i] != x[k]:
+            k = i
+        elif abs(x[i] - x[k]) > delta:
+            ext.append(k)
+            up, k = not up, i
+    return ext
+
+
+def evidence_tables(dirs: list[Path], t_end: float, at: list[float], n_ext: int = 6) -> str:
+    """Piston temperature, spread and extrema of each ensemble (the first directory is the MD's).
+
+    * at the times ``at``: mean X, var X, the piston's M<V^2> over the ensemble split into the
+      coherent part M<V>^2 and the spread M var V, and the mean T_1, T_2;
+    * the first extrema of the ensemble mean X(t) (times and values) and the ratio of successive
+      swings |X_k+1 - X_k| / |X_k - X_k-1|; the same per path (median over the paths), and the
+      spread of the paths' extremum times (std / mean), the dephasing."""
+    grid = np.unique(np.concatenate([np.logspace(0, math.log10(t_end), 701), at]))
+    ia = np.searchsorted(grid, at)
+    lines = ["| ensemble | t | mean X | var X | M<V^2> | M<V>^2 | M var V | T1 | T2 |", "|---|---|---|---|---|---|---|---|---|"]
+    ext_lines = ["| ensemble | extrema of mean X: t (X) | swing ratios, mean | swing ratios, paths (median) | "
+                 "extremum times, std/mean over paths |", "|---|---|---|---|---|"]
+    for d in dirs:
+        fs = _files(d)
+        M = config.from_dict(__import__("tomllib").loads(read_run(fs[0], particles=False).config_toml)).M
+        e = ensemble(fs, grid)
+        X, V = e["X"], e["V"]
+        for t, i in zip(at, ia):
+            v2, vm = M * np.mean(V[:, i] ** 2), M * np.mean(V[:, i]) ** 2
+            lines.append(f"| {d.name} | {t:.3g} | {X[:, i].mean():.2f} | {X[:, i].var():.3g} | {v2:.3g} | {vm:.3g} | "
+                         f"{v2 - vm:.3g} | {e['T1'][:, i].mean():.3g} | {e['T2'][:, i].mean():.3g} |")
+        xm = X.mean(0)
+        ke = zigzag(xm, 0.3)[:n_ext]
+        sw = np.abs(np.diff(xm[ke]))
+        # a path's k-th extremum: its max/min within the span of the mean's k-th extremum
+        # (half-way to the neighbouring extrema), so that the paths' extrema stay aligned
+        cut = [0] + [(a + b) // 2 for a, b in zip(ke[:-1], ke[1:])] + [min(2 * ke[-1] - ke[-2], grid.size)]
+        up = [(xm[ke[0]] > xm[ke[1]]) != (j % 2 == 1) for j in range(len(ke))]  # the extrema alternate
+        paths = np.array([[a + (np.argmax(x[a:b]) if u else np.argmin(x[a:b])) for a, b, u in zip(cut[:-1], cut[1:], up)]
+                          for x in X])
+        px = np.take_along_axis(X, paths, 1)
+        sp = np.abs(np.diff(px, axis=1))
+        med = np.median(sp[:, 1:] / sp[:, :-1], axis=0)
+        tp = grid[paths]
+        tstd = tp.std(0) / tp.mean(0)
+        ext_lines.append(f"| {d.name} | " + ", ".join(f"{grid[k]:.3g} ({xm[k]:.1f})" for k in ke) + " | "
+                         + " / ".join(f"{sw[j + 1] / sw[j]:.2f}" for j in range(sw.size - 1)) + " | "
+                         + " / ".join(f"{r:.2f}" for r in med) + " | " + " / ".join(f"{s:.2f}" for s in tstd) + " |")
+    return "\n".join(lines) + "\n\n" + "\n".join(ext_lines)
+
+
+def eos_table(md: Path, closure_edges: list[float]) -> str:
+    """The force of the left gas on the piston, MD against the closures at the same X and T_1.
+
+    Per sampling interval of every MD run: F_MD (the recorded mean impulse rate), X and T_1 the
+    means of the interval's end values. Binned in the left chamber's area fraction
+    eta_1 = pi N_1 sigma^2 / (4 X Ly): sum F_MD / sum F_ideal with F_ideal = N_1 T_1 / X (eqs.
+    1-3), against the enskog closure's factor Z(eta_1) X / (X - sigma) (ode.closure_enskog)."""
+    from piston_cli import hard_disks
+    rows, acc = [], {}
+    cfg = None
+    for f in _files(md):
+        run = read_run(f, particles=False)
+        cfg = cfg or config.from_dict(__import__("tomllib").loads(run.config_toml))
+        x, T, F = run.obs["piston/position"], run.obs["left/temperature"], run.obs["left/force"]
+        xm, Tm = 0.5 * (x[1:] + x[:-1]), 0.5 * (T[1:] + T[:-1])
+        eta = math.pi * cfg.N1 * cfg.sigma ** 2 / (4.0 * xm * cfg.Ly)
+        b = np.searchsorted(closure_edges, eta) - 1
+        for k in range(len(closure_edges) - 1):
+            s = b == k
+            a = acc.setdefault(k, [0.0, 0.0, 0, []])
+            a[0] += F[1:][s].sum()
+            a[1] += (cfg.N1 * Tm[s] / xm[s]).sum()
+            a[2] += int(s.sum())
+            a[3].extend(xm[s].tolist())
+    for k in range(len(closure_edges) - 1):
+        a = acc[k]
+        if a[2] == 0:
+            continue
+        X = float(np.median(a[3]))
+        eta = math.pi * cfg.N1 * cfg.sigma ** 2 / (4.0 * X * cfg.Ly)
+        ens = hard_disks.henderson_Z(eta) * X / (X - cfg.sigma)
+        rows.append(f"| {closure_edges[k]:.3g}-{closure_edges[k + 1]:.3g} | {a[2]} | {X:.3g} | {a[0] / a[1]:.3f} | 1 | {ens:.3f} |")
+    return ("| eta_1 | samples | median X | F_MD / F_ideal | ideal | enskog |\n|---|---|---|---|---|---|\n"
+            + "\n".join(rows))
+
+
+def cooling_table(dirs: list[Path], at: list[float], edges: list[float]) -> str:
+    """The drift towards the collapse: pressure balance and Haff cooling, from the runs' states.
+
+    * at the times ``at``: the ensemble means of X, of the quasi-static position of each path
+      X_eq = Lx N1 T1 / (N1 T1 + N2 T2) (equal ideal forces, eqs. 1-3) and of T2 / T1;
+    * for the first (MD) directory: per time window, sum dD/dt of the MD (energy/dissipated) over
+      sum of the Haff rates at the MD's own state, zeta_1 E_1 + zeta_2 E_2 with
+      zeta_i = A (1 - alpha^2) n_i g sqrt(T_i) (paper eq. 2; g = 1 and Henderson's g(eta_i))."""
+    from piston_cli import hard_disks
+    lines = ["| ensemble | t | mean X | mean X_eq | mean T2/T1 |", "|---|---|---|---|---|"]
+    for d in dirs:
+        fs = _files(d)
+        cfg = config.from_dict(__import__("tomllib").loads(read_run(fs[0], particles=False).config_toml))
+        e = ensemble(fs, np.asarray(at, float))
+        E1, E2 = cfg.N1 * e["T1"], cfg.N2 * e["T2"]
+        xeq = cfg.Lx * E1 / np.where(E1 + E2 > 0, E1 + E2, np.inf)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(e["T1"] > 0, e["T2"] / e["T1"], np.nan)
+        for k, t in enumerate(at):
+            lines.append(f"| {d.name} | {t:.3g} | {e['X'][:, k].mean():.2f} | {xeq[:, k].mean():.2f} | {np.nanmean(r[:, k]):.3g} |")
+    md = dirs[0]
+    A = hard_disks.haff_constant()
+    acc = np.zeros((len(edges) - 1, 3))
+    for f in _files(md):
+        run = read_run(f, particles=False)
+        cfg = config.from_dict(__import__("tomllib").loads(run.config_toml))
+        t, o = run.time, run.obs
+        mid = lambda a: 0.5 * (a[1:] + a[:-1])
+        x, T1, T2 = mid(o["piston/position"]), mid(o["left/temperature"]), mid(o["right/temperature"])
+        dD = np.diff(o["energy/dissipated"])
+        c = A * (1.0 - cfg.alpha ** 2) / cfg.Ly
+        eta1 = math.pi * cfg.N1 / (4.0 * x * cfg.Ly)
+        eta2 = math.pi * cfg.N2 / (4.0 * (cfg.Lx - x) * cfg.Ly)
+        g1 = np.array([hard_disks.henderson_g(v) for v in eta1])
+        g2 = np.array([hard_disks.henderson_g(v) for v in eta2])
+        h1 = c * cfg.N1 / x * np.sqrt(T1) * cfg.N1 * T1
+        h2 = c * cfg.N2 / (cfg.Lx - x) * np.sqrt(T2) * cfg.N2 * T2
+        dt = np.diff(t)
+        w = np.searchsorted(edges, mid(t)) - 1
+        for k in range(len(edges) - 1):
+            s = w == k
+            acc[k] += (dD[s].sum(), ((h1 + h2) * dt)[s].sum(), ((g1 * h1 + g2 * h2) * dt)[s].sum())
+    rows = [f"| {edges[k]:.3g}-{edges[k + 1]:.3g} | {acc[k, 0] / acc[k, 1]:.3f} | {acc[k, 0] / acc[k, 2]:.3f} |"
+            for k in range(len(edges) - 1) if acc[k, 1] > 0]
+    return ("\n".join(lines) + "\n\nMD dissipation over the Haff rate at its own state\n\n"
+            "| t window | D_MD / D_Haff (g = 1) | D_MD / D_Haff (Henderson g) |\n|---|---|---|\n" + "\n".join(rows))
+
+
+def energy_budget_table(md: Path, edges: list[float]) -> str:
+    """Each MD chamber's energy balance per time window, summed over the runs:
+    dE_1 = -W_1 - D_1 + Q_1 with W_1 = sum F_1 V dt the work on the piston (the interval's mean
+    force times the mean of its end velocities), D_1 the Haff loss at the chamber's own state
+    (paper eq. 2, g = 1) and Q_1 the rest: the heat the gas gets that the closures have no term
+    for (through the piston, or a cooling that is not Haff's); the same for gas 2 (W_2 = -sum F_2 V dt)."""
+    from piston_cli import hard_disks
+    A = hard_disks.haff_constant()
+    acc = np.zeros((len(edges) - 1, 6))
+    for f in _files(md):
+        run = read_run(f, particles=False)
+        cfg = config.from_dict(__import__("tomllib").loads(run.config_toml))
+        t, o = run.time, run.obs
+        mid = lambda a: 0.5 * (a[1:] + a[:-1])
+        x, v, T1, T2 = mid(o["piston/position"]), mid(o["piston/velocity"]), mid(o["left/temperature"]), mid(o["right/temperature"])
+        dt = np.diff(t)
+        c = A * (1.0 - cfg.alpha ** 2) / cfg.Ly
+        D1 = c * cfg.N1 / x * np.sqrt(T1) * cfg.N1 * T1 * dt
+        D2 = c * cfg.N2 / (cfg.Lx - x) * np.sqrt(T2) * cfg.N2 * T2 * dt
+        W1, W2 = o["left/force"][1:] * v * dt, -o["right/force"][1:] * v * dt
+        dE1, dE2 = cfg.N1 * np.diff(o["left/temperature"]), cfg.N2 * np.diff(o["right/temperature"])
+        w = np.searchsorted(edges, mid(t)) - 1
+        for k in range(len(edges) - 1):
+            s = w == k
+            acc[k] += (dE1[s].sum(), W1[s].sum(), D1[s].sum(), dE2[s].sum(), W2[s].sum(), D2[s].sum())
+    rows = []
+    for k in range(len(edges) - 1):
+        e1, w1, d1, e2, w2, d2 = acc[k]
+        rows.append(f"| {edges[k]:.3g}-{edges[k + 1]:.3g} | {e1:.4g} | {w1:.4g} | {d1:.4g} | {e1 + w1 + d1:.3g} ({(e1 + w1 + d1) / d1:+.2f}) | "
+                    f"{e2:.4g} | {w2:.4g} | {d2:.4g} | {e2 + w2 + d2:.3g} ({(e2 + w2 + d2) / d2:+.2f}) |")
+    return ("| t window | dE_1 | W_1 | D_1 | Q_1 (/ D_1) | dE_2 | W_2 | D_2 | Q_2 (/ D_2) |\n|---|---|---|---|---|---|---|---|---|\n"
+            + "\n".join(rows))
+
+
 def fig2b_table(md: Path, models: list[Path]) -> str:
     rows = []
     ref = None
@@ -174,6 +400,12 @@ def main() -> None:
     ap.add_argument("--md-eq", type=Path, help="long MD run at alpha = 1 in the fig. 1 box")
     ap.add_argument("--traj", nargs="+", type=Path, metavar="MD OTHER",
                     help="E_traj of sweep directories or run files against the MD sweep given first")
+    ap.add_argument("--decompose", action="store_true",
+                    help="with --traj: E_traj of X(t) by time window (--edges, or the phases of the MD mean)")
+    ap.add_argument("--edges", type=float, nargs="+", help="window edges in time for --decompose")
+    ap.add_argument("--evidence", action="store_true",
+                    help="with --traj: piston temperature, spread and extrema of each ensemble, and the MD's force against the closures")
+    ap.add_argument("--at", type=float, nargs="+", default=[1e1, 1e2, 3e2, 1e3, 3e3, 1e4, 3e4, 1e5, 1e6])
     ap.add_argument("--folded", action="store_true", help="E_traj of |X - Lx/2| (symmetric scenes)")
     ap.add_argument("--t-end", type=float, default=1e6)
     ap.add_argument("--no-eq", action="store_true", help="skip the alpha = 1 table")
@@ -187,6 +419,22 @@ def main() -> None:
     if a.traj:
         print(trajectory_table(a.traj[0], a.traj[1:], a.folded, a.t_end))
         print()
+        if a.decompose:
+            edges = a.edges or window_edges(a.traj[0], a.t_end)
+            print(decomposition_table(a.traj[0], a.traj[1:], a.t_end, edges))
+            print()
+            print(decomposition_table(a.traj[0], a.traj[1:], a.t_end,
+                                      list(np.logspace(0, math.log10(a.t_end), int(round(math.log10(a.t_end))) + 1))))
+            print()
+        if a.evidence:
+            print(evidence_tables(a.traj, a.t_end, a.at))
+            print()
+            print(eos_table(a.traj[0], [0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8]))
+            print()
+            print(energy_budget_table(a.traj[0], [1.0, 1e2, 3e2, 1e3, 3e3, 1e4, 3e4, 1e5, 1e7]))
+            print()
+            print(cooling_table(a.traj, a.at, list(np.logspace(0, math.log10(a.t_end), int(round(math.log10(a.t_end))) + 1))))
+            print()
     if not a.no_eq:
         print("### alpha = 1, fig. 1 box: equilibrium of the piston\n")
         print(equilibrium_table(a.md_eq, a.eq_seeds, a.eq_t_end))

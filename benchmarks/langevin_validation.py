@@ -17,6 +17,18 @@ It prints, in markdown:
 * the cost: median wall seconds per run and per realization of the simulation itself;
 * alpha = 1 (fig. 1 box): var X and M <V^2> / T of the long MD run (samples after t = 3e5, once
   heat has crossed the piston), of langevin ensembles of both closures and of T7.9.
+
+The fig. 5 gap (docs/accuracy.md, fig5): with the fig5 sweeps (``--set "record.snapshots=[]"``,
+MD and langevin variants) and the two ODE runs,
+
+    python benchmarks/langevin_validation.py --no-eq --t-end 1e7 --traj runs/v/md_fig5 \\
+        runs/v/lg_fig5 ... ode_ideal.h5 ode_enskog.h5 --decompose --evidence \\
+        [--handoff 4570] [--pair-count 4570]
+
+prints E_traj by phase and by decade (--decompose), the piston temperature, spread, extrema,
+the MD's force against the closures and each MD chamber's energy budget (--evidence), the models
+started from the MD's states (--handoff T) and the what-if of a Haff rate with N_i (N_i - 1)
+pairs (--pair-count T).
 """
 
 from __future__ import annotations
@@ -109,7 +121,8 @@ def decomposition_table(md: Path, others: list[Path], t_end: float, edges: list[
     141), so that the windows' E_w^2 add up to E_traj^2; with each window's own rms in brackets."""
     grid = np.logspace(0, math.log10(t_end), 141)
     ref = mean_curve(_files(md), False, grid)
-    win = np.clip(np.searchsorted(edges, grid, side="right") - 1, 0, len(edges) - 2)
+    # grid points before edges[0] (runs started later, from an MD state) are in no window
+    win = np.where(grid < edges[0] * (1 - 1e-12), -1, np.clip(np.searchsorted(edges, grid, side="right") - 1, 0, len(edges) - 2))
     head = ("| method | E_traj | " + " | ".join(f"{edges[k]:.3g}-{edges[k + 1]:.3g}" for k in range(len(edges) - 1))
             + " |\n|---|---|" + "---|" * (len(edges) - 1))
     rows = []
@@ -117,7 +130,7 @@ def decomposition_table(md: Path, others: list[Path], t_end: float, edges: list[
         d2 = (mean_curve(_files(d), False, grid) - ref) ** 2
         cells = [f"{math.sqrt(d2[win == k].sum() / grid.size):.2f} ({math.sqrt(d2[win == k].mean()):.2f})"
                  for k in range(len(edges) - 1)]
-        rows.append(f"| {d.name} | {math.sqrt(d2.mean()):.2f} | " + " | ".join(cells) + " |")
+        rows.append(f"| {d.name} | {math.sqrt(d2[win >= 0].sum() / grid.size):.2f} | " + " | ".join(cells) + " |")
     return (f"grid points per window: {[int((win == k).sum()) for k in range(len(edges) - 1)]}\n\n"
             + head + "\n" + "\n".join(rows))
 
@@ -314,6 +327,110 @@ def energy_budget_table(md: Path, edges: list[float]) -> str:
             + "\n".join(rows))
 
 
+HANDOFF = {"langevin kinetic": dict(model="langevin"),
+           "langevin friction_scale 0.3": dict(model="langevin", langevin=dict(friction_scale=0.3)),
+           "ODE ideal": dict(model="ode")}
+
+
+def handoff_table(md: Path, t_star: float, t_end: float, edges: list[float]) -> str:
+    """E_traj by window after t_star of the models started from each MD run's state at t_star
+    (x, v, T1, T2 of the sample at or before it; handoff.state_at), one path per MD run: the
+    error the models make from the MD's state, without the history before t_star. The langevin
+    model is autonomous: it runs from t = 0 and its clock is shifted by t_star."""
+    import tomllib
+
+    from piston_cli import handoff, ode
+    from piston_cli.md.sink import MemoryWriter
+
+    grid = np.logspace(0, math.log10(t_end), 141)
+    after = grid[grid >= t_star]
+    ref = mean_curve(_files(md), False, after)
+    win = np.clip(np.searchsorted(edges, after, side="right") - 1, 0, len(edges) - 2)
+    rows = []
+    for name, over in HANDOFF.items():
+        acc = np.zeros_like(after)
+        files = _files(md)
+        for seed, f in enumerate(files):
+            run = read_run(f, particles=False)
+            t0, st = handoff.state_at(run, t_star)
+            d = tomllib.loads(run.config_toml)
+            d.update(over, x0=st["x"], v0=st["v"], T1=st["T1"], T2=st["T2"], seed=seed)
+            sink = MemoryWriter()
+            if d["model"] == "ode":
+                cfg = config.from_dict({**d, "t_start": t0})
+                ode.run_ode(cfg, np.concatenate([[t0], after[after > t0]]), sink)
+                tt = sink.time
+            else:
+                cfg = config.from_dict({**d, "t_end": t_end - t0})
+                langevin.run_langevin(cfg, np.concatenate([[0.0], after[after > t0] - t0]), sink)
+                tt = sink.time + t0
+            x = sink["piston/position"]
+            acc += x[np.clip(np.searchsorted(tt, after, side="right") - 1, 0, x.size - 1)]
+        d2 = (acc / len(files) - ref) ** 2
+        cells = [f"{math.sqrt(d2[win == k].sum() / grid.size):.2f} ({math.sqrt(d2[win == k].mean()):.2f})"
+                 for k in range(len(edges) - 1)]
+        rows.append(f"| {name} | {math.sqrt(d2.sum() / grid.size):.2f} | " + " | ".join(cells) + " |")
+    return (f"started from the {len(_files(md))} MD states at t = {t_star:g}\n\n| method | E after t* | "
+            + " | ".join(f"{edges[k]:.3g}-{edges[k + 1]:.3g}" for k in range(len(edges) - 1))
+            + " |\n|---|---|" + "---|" * (len(edges) - 1) + "\n" + "\n".join(rows))
+
+
+def pair_count_table(md: Path, t_end: float, edges: list[float], t_state: float, seeds: int) -> str:
+    """What-if, not the model: the Haff rate of gas i with the N_i (N_i - 1) / 2 pairs of N_i disks
+    instead of the N_i^2 / 2 of eq. 2 (a factor 1 - 1/N_i: 0.98 for N1 = 50, 0.95 for N2 = 20).
+    The ODE gets it through its params hook, the langevin kernel through its Haff constants
+    (kernel_params wrapped here only). Prints E_traj by window and T1, T2 at t_state."""
+    import tomllib
+
+    from piston_cli import ode
+    from piston_cli.md.sink import MemoryWriter
+    from piston_cli.sampling import sample_times
+
+    grid = np.logspace(0, math.log10(t_end), 141)
+    ref = mean_curve(_files(md), False, grid)
+    e = ensemble(_files(md), np.array([t_state]))
+    base = tomllib.loads(read_run(_files(md)[0], particles=False).config_toml)
+    win = np.clip(np.searchsorted(edges, grid, side="right") - 1, 0, len(edges) - 2)
+    rows = [f"| MD | - | - | {e['T1'].mean():.4f} | {e['T2'].mean():.4f} |"]
+    kp = langevin.kernel_params
+    for name, over, n in (("ODE ideal", dict(model="ode"), 1), ("langevin kinetic", dict(model="langevin"), seeds),
+                          ("langevin friction_scale 0.3", dict(model="langevin", langevin=dict(friction_scale=0.3)), seeds)):
+        for pairs in (False, True):
+            X, T1, T2 = np.zeros_like(grid), [], []
+            for seed in range(n):
+                cfg = config.from_dict({**base, **over, "seed": seed})
+                times = sample_times(cfg.record, cfg.t_end)
+                sink = MemoryWriter()
+                if cfg.model == "ode":
+                    p = ode.params_from_config(cfg)
+                    if pairs:
+                        object.__setattr__(p, "gamma1", p.gamma1 * (1 - 1 / cfg.N1))
+                        object.__setattr__(p, "gamma2", p.gamma2 * (1 - 1 / cfg.N2))
+                    ode.run_ode(cfg, times, sink, params=p)
+                else:
+                    def wrapped(*a, **k):
+                        P = kp(*a, **k)
+                        if pairs:  # layout of langevin.py: _C1, _C2 = 9, 10
+                            P[9], P[10] = P[9] * (1 - 1 / cfg.N1), P[10] * (1 - 1 / cfg.N2)
+                        return P
+                    langevin.kernel_params = wrapped
+                    try:
+                        langevin.run_langevin(cfg, times, sink)
+                    finally:
+                        langevin.kernel_params = kp
+                t, x = sink.time, sink["piston/position"]
+                X += x[np.clip(np.searchsorted(t, grid, side="right") - 1, 0, x.size - 1)]
+                i = int(np.searchsorted(t, t_state, side="right") - 1)
+                T1.append(sink["left/temperature"][i])
+                T2.append(sink["right/temperature"][i])
+            d2 = (X / n - ref) ** 2
+            cells = [f"{math.sqrt(d2[win == k].sum() / grid.size):.2f}" for k in range(len(edges) - 1)]
+            rows.append(f"| {name}{', N(N-1) pairs' if pairs else ''} | {math.sqrt(d2.mean()):.2f} | "
+                        + " / ".join(cells) + f" | {np.mean(T1):.4f} | {np.mean(T2):.4f} |")
+    return (f"| method | E_traj | by window {' / '.join(f'{a:.3g}-{b:.3g}' for a, b in zip(edges[:-1], edges[1:]))} | "
+            f"T1 at {t_state:g} | T2 at {t_state:g} |\n|---|---|---|---|---|\n" + "\n".join(rows))
+
+
 def fig2b_table(md: Path, models: list[Path]) -> str:
     rows = []
     ref = None
@@ -405,6 +522,11 @@ def main() -> None:
     ap.add_argument("--edges", type=float, nargs="+", help="window edges in time for --decompose")
     ap.add_argument("--evidence", action="store_true",
                     help="with --traj: piston temperature, spread and extrema of each ensemble, and the MD's force against the closures")
+    ap.add_argument("--handoff", type=float, metavar="T",
+                    help="with --traj: the models started from each MD run's state at T (E by window after T)")
+    ap.add_argument("--pair-count", type=float, metavar="T",
+                    help="with --traj: what-if of a Haff rate with N_i (N_i - 1) pairs (T_i printed at T)")
+    ap.add_argument("--pair-seeds", type=int, default=64)
     ap.add_argument("--at", type=float, nargs="+", default=[1e1, 1e2, 3e2, 1e3, 3e3, 1e4, 3e4, 1e5, 1e6])
     ap.add_argument("--folded", action="store_true", help="E_traj of |X - Lx/2| (symmetric scenes)")
     ap.add_argument("--t-end", type=float, default=1e6)
@@ -425,6 +547,15 @@ def main() -> None:
             print()
             print(decomposition_table(a.traj[0], a.traj[1:], a.t_end,
                                       list(np.logspace(0, math.log10(a.t_end), int(round(math.log10(a.t_end))) + 1))))
+            print()
+        if a.handoff is not None:
+            edges = a.edges or window_edges(a.traj[0], a.t_end)
+            edges = [a.handoff] + [e for e in edges if e > a.handoff]
+            print(handoff_table(a.traj[0], a.handoff, a.t_end, edges))
+            print()
+        if a.pair_count is not None:
+            print(pair_count_table(a.traj[0], a.t_end, a.edges or window_edges(a.traj[0], a.t_end), a.pair_count,
+                                   a.pair_seeds))
             print()
         if a.evidence:
             print(evidence_tables(a.traj, a.t_end, a.at))

@@ -252,7 +252,9 @@ def cooling_table(dirs: list[Path], at: list[float], edges: list[float]) -> str:
       X_eq = Lx N1 T1 / (N1 T1 + N2 T2) (equal ideal forces, eqs. 1-3) and of T2 / T1;
     * for the first (MD) directory: per time window, sum dD/dt of the MD (energy/dissipated) over
       sum of the Haff rates at the MD's own state, zeta_1 E_1 + zeta_2 E_2 with
-      zeta_i = A (1 - alpha^2) n_i g sqrt(T_i) (paper eq. 2; g = 1 and Henderson's g(eta_i))."""
+      zeta_i = A (1 - alpha^2) n_i g sqrt(T_i) (paper eq. 2; g = 1 and Henderson's g(eta_i)); and
+      the MD's disk-disk collisions over the count of eq. 2's pairs, sum (N_i / 2) nu_i dt
+      (hard_disks.collision_frequency, N_i^2 / 2 pairs), and over N_i (N_i - 1) / 2 pairs."""
     from piston_cli import hard_disks
     lines = ["| ensemble | t | mean X | mean X_eq | mean T2/T1 |", "|---|---|---|---|---|"]
     for d in dirs:
@@ -267,7 +269,7 @@ def cooling_table(dirs: list[Path], at: list[float], edges: list[float]) -> str:
             lines.append(f"| {d.name} | {t:.3g} | {e['X'][:, k].mean():.2f} | {xeq[:, k].mean():.2f} | {np.nanmean(r[:, k]):.3g} |")
     md = dirs[0]
     A = hard_disks.haff_constant()
-    acc = np.zeros((len(edges) - 1, 3))
+    acc = np.zeros((len(edges) - 1, 6))
     for f in _files(md):
         run = read_run(f, particles=False)
         cfg = config.from_dict(__import__("tomllib").loads(run.config_toml))
@@ -283,14 +285,21 @@ def cooling_table(dirs: list[Path], at: list[float], edges: list[float]) -> str:
         h1 = c * cfg.N1 / x * np.sqrt(T1) * cfg.N1 * T1
         h2 = c * cfg.N2 / (cfg.Lx - x) * np.sqrt(T2) * cfg.N2 * T2
         dt = np.diff(t)
+        # disk-disk collisions per unit time of each chamber: (N_i / 2) nu_i (N_i^2 / 2 pairs)
+        c1 = 0.5 * cfg.N1 * np.array([hard_disks.collision_frequency(cfg.N1 / (v * cfg.Ly), T) for v, T in zip(x, T1)]) * dt
+        c2 = 0.5 * cfg.N2 * np.array([hard_disks.collision_frequency(cfg.N2 / ((cfg.Lx - v) * cfg.Ly), T) for v, T in zip(x, T2)]) * dt
         w = np.searchsorted(edges, mid(t)) - 1
         for k in range(len(edges) - 1):
             s = w == k
-            acc[k] += (dD[s].sum(), ((h1 + h2) * dt)[s].sum(), ((g1 * h1 + g2 * h2) * dt)[s].sum())
-    rows = [f"| {edges[k]:.3g}-{edges[k + 1]:.3g} | {acc[k, 0] / acc[k, 1]:.3f} | {acc[k, 0] / acc[k, 2]:.3f} |"
+            acc[k] += (dD[s].sum(), ((h1 + h2) * dt)[s].sum(), ((g1 * h1 + g2 * h2) * dt)[s].sum(),
+                       np.diff(o["collisions"])[s].sum(), (c1 + c2)[s].sum(),
+                       (c1 * (1 - 1 / cfg.N1) + c2 * (1 - 1 / cfg.N2))[s].sum())
+    rows = [f"| {edges[k]:.3g}-{edges[k + 1]:.3g} | {acc[k, 0] / acc[k, 1]:.3f} | {acc[k, 0] / acc[k, 2]:.3f} | "
+            f"{acc[k, 3] / acc[k, 4]:.3f} | {acc[k, 3] / acc[k, 5]:.3f} |"
             for k in range(len(edges) - 1) if acc[k, 1] > 0]
     return ("\n".join(lines) + "\n\nMD dissipation over the Haff rate at its own state\n\n"
-            "| t window | D_MD / D_Haff (g = 1) | D_MD / D_Haff (Henderson g) |\n|---|---|---|\n" + "\n".join(rows))
+            "| t window | D_MD / D_Haff (g = 1) | D_MD / D_Haff (Henderson g) | collisions MD / N^2 count (Henderson g) | "
+            "MD / N(N-1) count |\n|---|---|---|---|---|\n" + "\n".join(rows))
 
 
 def energy_budget_table(md: Path, edges: list[float]) -> str:

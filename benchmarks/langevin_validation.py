@@ -338,7 +338,8 @@ def energy_budget_table(md: Path, edges: list[float]) -> str:
 
 HANDOFF = {"langevin kinetic": dict(model="langevin"),
            "langevin friction_scale 0.3": dict(model="langevin", langevin=dict(friction_scale=0.3)),
-           "ODE ideal": dict(model="ode")}
+           "ODE ideal": dict(model="ode"),
+           "ODE enskog": dict(model="ode", ode=dict(closure="enskog"))}  # ~10 s a path: most of the cost
 
 
 def handoff_table(md: Path, t_star: float, t_end: float, edges: list[float]) -> str:

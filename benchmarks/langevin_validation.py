@@ -534,6 +534,8 @@ def main() -> None:
                     help="with --traj: piston temperature, spread and extrema of each ensemble, and the MD's force against the closures")
     ap.add_argument("--handoff", type=float, metavar="T",
                     help="with --traj: the models started from each MD run's state at T (E by window after T)")
+    ap.add_argument("--handoff-edges", type=float, nargs="+",
+                    help="window edges for --handoff [default: T and the phases of the MD mean after it]")
     ap.add_argument("--pair-count", type=float, metavar="T",
                     help="with --traj: what-if of a Haff rate with N_i (N_i - 1) pairs (T_i printed at T)")
     ap.add_argument("--pair-seeds", type=int, default=64)
@@ -559,8 +561,8 @@ def main() -> None:
                                       list(np.logspace(0, math.log10(a.t_end), int(round(math.log10(a.t_end))) + 1))))
             print()
         if a.handoff is not None:
-            edges = a.edges or window_edges(a.traj[0], a.t_end)
-            edges = [a.handoff] + [e for e in edges if e > a.handoff]
+            edges = a.handoff_edges or [a.handoff] + [e for e in window_edges(a.traj[0], a.t_end)
+                                                      if e > a.handoff * 1.01]
             print(handoff_table(a.traj[0], a.handoff, a.t_end, edges))
             print()
         if a.pair_count is not None:

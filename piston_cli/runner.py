@@ -24,7 +24,6 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-
 from piston_cli import __version__, observables
 from piston_cli.config import RunConfig, to_toml
 from piston_cli.errors import ConfigError, GranpistonError, OutputError, RunInterrupted

@@ -11,6 +11,9 @@ Vbar = (V + V')/2 the mean of the velocities before and after the step; that ene
 from gas i (dE_i = -Vbar dP_i). So at alpha = 1 the total E1 + E2 + M V^2/2 is conserved exactly,
 step by step and along every path, and on average gas i heats the piston at (gamma_i/M)(T_i - Tp)
 and is heated by the friction work gamma_i V^2 (T7.8). Haff cooling removes dE_i/dt = -zeta_i E_i.
+An inelastic piston face (alpha_p < 1, docs/theory.md §10) adds its loss to zeta_i as the ODE does
+(kinetics.piston_face_loss_rate, also ~ E_i^(3/2)); that energy goes to D too. With alpha_p = 1
+the term is not evaluated.
 
 Integrator: a symmetric splitting per step of length dt:
 drift X by V dt/2; Haff cooling over dt/2 (exact: dE/dt = -kappa E^(3/2) at fixed X); the kick
@@ -40,7 +43,7 @@ import time
 import numba
 import numpy as np
 
-from piston_cli import hard_disks, ode
+from piston_cli import hard_disks, kinetics, ode
 from piston_cli.config import RunConfig
 from piston_cli.hard_disks import ETA_CLOSE_PACKING
 from piston_cli.result import RunResult
@@ -59,13 +62,15 @@ _WALL_BOUNCE = ode.WALL_BOUNCE
 # kernel status codes
 _TARGET, _NEED_NORMALS, _COLLAPSE_L, _COLLAPSE_R, _WALL_L, _WALL_R, _TRATIO, _JAM_L, _JAM_R = range(9)
 # parameter vector layout
-(_N1, _N2, _M, _m, _Lx, _s1, _s2, _k1, _k2, _C1, _C2, _FRES, _ENSKOG, _H, _WD, _TR, _LACC, _LY, _FSCALE) = range(19)
+(_N1, _N2, _M, _m, _Lx, _s1, _s2, _k1, _k2, _C1, _C2, _FRES, _ENSKOG, _H, _WD, _TR, _LACC, _LY, _FSCALE,
+ _AP1, _AP2) = range(21)
 
 
 # the closures' formulas compiled for the kernel from their one definition (hard_disks.py)
 _eta_reg = numba.njit(cache=True)(hard_disks.eta_regularized)
 _compressibility = numba.njit(cache=True)(hard_disks.compressibility)
 _contact_value = numba.njit(cache=True)(hard_disks.contact_value)
+_face_loss = numba.njit(cache=True)(kinetics.piston_face_loss_rate)
 
 
 @numba.njit(cache=True)
@@ -82,8 +87,10 @@ def henderson_g_jit(eta):
 
 @numba.njit(cache=True)
 def _gas(P, side, X, E):
-    """(force on the piston, friction gamma_i, Haff kappa_i with dE/dt = -kappa E^(3/2)) of gas
-    ``side`` (0 left, 1 right) at nominal length X and energy E; zeros without disks."""
+    """(force on the piston, friction gamma_i, kappa_i with dE/dt = -kappa E^(3/2)) of gas
+    ``side`` (0 left, 1 right) at nominal length X and energy E; zeros without disks. kappa is
+    Haff's term plus, for a face with alpha_p < 1 (and only then), the cooling through the face
+    (kinetics.piston_face_loss_rate at the contact density n_c = F / (T Ly), as ode.face_cooling)."""
     N = P[_N1 + side]
     if N <= 0.0 or E <= 0.0:
         return 0.0, 0.0, 0.0
@@ -98,6 +105,9 @@ def _gas(P, side, X, E):
         g = 1.0
     gam = P[_FSCALE] * 2.0 * F * math.sqrt(2.0 * P[_m] / (math.pi * T))  # T7.5 (kinetics.friction_from_force)
     kappa = P[_C1 + side] * g * (N / (X * P[_LY])) / math.sqrt(N)  # zeta_i E_i = kappa E_i^(3/2)
+    ap = P[_AP1 + side]
+    if ap < 1.0:  # the face's loss scales as T^(3/2) too: one more term of kappa
+        kappa += _face_loss(ap, F / (T * P[_LY]), T, P[_LY], P[_m]) / (E * math.sqrt(E))
     return F, gam, kappa
 
 
@@ -228,13 +238,14 @@ def params_from_config(cfg: RunConfig) -> ode.OdeParams:
         Ly=float(cfg.Ly), A=math.sqrt(math.pi) * cfg.sigma * math.sqrt(1.0 / cfg.m),
         dissipation=1.0 - cfg.alpha * cfg.alpha, sigma_ex=float(cfg.sigma),
         F_res=0.0 if cfg.F2 is None else float(cfg.F2), closure=cfg.langevin.closure,
+        alpha_p=tuple(cfg.alpha_p),
     )
 
 
 def kernel_params(p: ode.OdeParams, step: float, wall_distance: float | None = None,
                   temperature_ratio: float | None = None, friction_scale: float = 1.0) -> np.ndarray:
     """The kernel's parameter vector (layout _N1 ... _FSCALE)."""
-    P = np.zeros(19)
+    P = np.zeros(21)
     P[_N1], P[_N2], P[_M], P[_m], P[_Lx] = p.N1, p.N2, p.M, p.m, p.Lx
     P[_s1], P[_s2], P[_k1], P[_k2] = p.s1, p.s2, p.k1, p.k2
     P[_C1] = P[_C2] = p.A * p.dissipation  # zeta_i = A (1 - alpha^2) n_i g sqrt(T_i)
@@ -243,6 +254,7 @@ def kernel_params(p: ode.OdeParams, step: float, wall_distance: float | None = N
     P[_TR] = -1.0 if temperature_ratio is None else temperature_ratio
     P[_LACC], P[_LY] = p.L_acc, p.Ly
     P[_FSCALE] = friction_scale
+    P[_AP1], P[_AP2] = p.alpha_p
     return P
 
 

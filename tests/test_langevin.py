@@ -1,5 +1,6 @@
 """model = "langevin": the stochastic piston (docs/theory.md §9)."""
 
+import dataclasses
 import json
 import math
 
@@ -9,7 +10,7 @@ import pytest
 from click.testing import CliRunner
 from scipy.integrate import solve_ivp
 
-from piston_cli import config, kinetics, langevin, ode
+from piston_cli import config, kinetics, langevin, ode, theory
 from piston_cli.cli import main
 from piston_cli.md.sink import MemoryWriter
 from piston_cli.sampling import sample_times
@@ -50,11 +51,21 @@ def test_jitted_closure_is_the_ode_closure():
         g = ode.henderson_g(p.k1 / X) if closure == "enskog" else 1.0
         zeta = p.A * p.dissipation * (100 / (X * 50)) * g * math.sqrt(T)  # physics.md 5
         assert kappa * E ** 1.5 == pytest.approx(zeta * E, rel=1e-14)
+        # an inelastic face (alpha_p = [0.6, 0.9]): kappa is the ODE's zeta, face term included
+        p = langevin.params_from_config(_cfg(alpha=0.9, alpha_p=[0.6, 0.9], langevin=dict(closure=closure)))
+        P = langevin.kernel_params(p, 0.05)
+        X2, E2 = 100 - X, 30.0
+        *_, z1, z2 = ode._CLOSURES[closure](p, X, X2, X - p.s1, X2 - p.s2, E / 100, E2 / 100)
+        assert langevin._gas(P, 0, X, E)[2] * E ** 1.5 == pytest.approx(z1 * E, rel=1e-13)
+        assert langevin._gas(P, 1, X2, E2)[2] * E2 ** 1.5 == pytest.approx(z2 * E2, rel=1e-13)
+        assert z1 > ode._CLOSURES[closure](dataclasses.replace(p, alpha_p=(1.0, 1.0)), X, X2, X - p.s1, X2 - p.s2,
+                                           E / 100, E2 / 100)[4] * 1.2
 
 
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("kw", [dict(), dict(langevin=dict(closure="enskog")), dict(v0=0.05, T2=0.5, N2=60),
-                                dict(alpha=0.8, stop=dict(wall_distance=3.0), t_end=1e6)])
+                                dict(alpha=0.8, stop=dict(wall_distance=3.0), t_end=1e6),
+                                dict(alpha_p=[1.0, 0.8]), dict(alpha=0.9, alpha_p=0.7, langevin=dict(closure="enskog"))])
 def test_energy_is_conserved_along_each_path(kw):
     """Gas + piston (+ dissipated) energy at every sample, to rounding: the noise's energy comes from the gases."""
     r, t, o, attrs = _run(_cfg(**kw))
@@ -62,6 +73,8 @@ def test_energy_is_conserved_along_each_path(kw):
     assert np.max(np.abs(E / E[0] - 1)) < 1e-12
     assert np.all(np.diff(o["energy/dissipated"]) >= 0)
     assert np.std(o["piston/velocity"][1:]) > 0  # it is noisy
+    lossy = kw.get("alpha", 1.0) < 1 or "alpha_p" in kw  # a face's loss is dissipated energy too
+    assert (o["energy/dissipated"][-1] > 1e-3 * E[0]) == lossy
 
 
 @pytest.mark.timeout(300)
@@ -211,3 +224,38 @@ def test_fig2b_ensemble_side_and_documented_collapse_times():
     assert lo < 0.5 < hi
     assert len(tc) > 100
     assert 4.5e4 < np.median(tc) < 9e4
+
+
+def test_inelastic_face_cools_elastic_gases_by_the_closed_form():
+    """alpha = 1, alpha_p = 0.8 on both faces, a piston too heavy to move (M = 1e12): each gas
+    cools only through its face, T(t) = T0 (1 + c sqrt(T0) t / 2)^-2 (docs/theory.md §10), as in
+    the ODE. The cooling step is exact at fixed X, so the match is to rounding of X's motion."""
+    times = np.concatenate([[0.0], np.logspace(0, 4, 9)])
+    cfg = _cfg(alpha_p=0.8, M=1e12, t_end=1e4)
+    r, t, o, _ = _run(cfg, times)
+    T = theory.piston_cooling_temperature(t, 1.0, 0.8, 50.0)
+    assert T[-1] < 0.1  # a tenfold cooling
+    assert np.max(np.abs(o["left/temperature"] / T - 1)) < 1e-6
+    assert np.max(np.abs(o["right/temperature"] / T - 1)) < 1e-6
+
+
+def test_asymmetric_piston_drifts_as_the_ode():
+    """Elastic gases, faces alpha_p = [1, 0.8] (the asymmetric_piston scene): every path drifts
+    right, towards the gas that cools through its face, and the ensemble mean X(t) of 32 paths
+    follows the ODE with the piston's friction (the model's mean equations, docs/theory.md §8)
+    within 4 standard errors at every sample up to t = 1500 (measured at most 2.0)."""
+    times = np.concatenate([[0.0], np.linspace(100, 1500, 15)])
+    for closure in ("ideal", "enskog"):
+        base = dict(alpha_p=[1.0, 0.8], t_end=1500.0, langevin=dict(closure=closure))
+        X = []
+        for seed in range(32):
+            r, t, o, _ = _run(_cfg(seed=seed, **base), times)
+            assert r.stop_reason == "t_end"
+            X.append(o["piston/position"])
+        X = np.array(X)
+        assert np.all(X[:, -1] > 80.0)
+        s = MemoryWriter()
+        ode.run_ode(_cfg(model="ode", ode=dict(closure=closure, piston_friction=True), **base), times, s)
+        x_ode = np.asarray(s["piston/position"])
+        se = X.std(axis=0, ddof=1)[1:] / math.sqrt(len(X))
+        assert np.max(np.abs(X.mean(axis=0)[1:] - x_ode[1:]) / se) < 4.0

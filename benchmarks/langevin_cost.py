@@ -3,8 +3,9 @@
     python benchmarks/langevin_cost.py [--md-seeds 3] [--model-seeds 20] [--sizes 100,1000,10000]
 
 N disks per side at the fig. 2b density and aspect ratio (Lx = 100 s, Ly = 50 s, s = sqrt(N/100);
-alpha = 0.85, M = 2000, so Gamma = 1.21 at every N), stopped 3 sigma from a wall (t_end = 1e6
-backstop). Each run goes through ``runner.run`` into an H5MD file, as ``granpiston run`` does.
+alpha = 0.85, M = 2000, so Gamma = 1.21 at every N), stopped 3 s sigma from a wall (a chamber at
+area fraction 0.52 at every N: the close-packed layer of N disks is 1.7 s sigma thick, so a fixed
+3 sigma is never reached for N >= 400; t_end = 1e10 backstop). Each run goes through ``runner.run`` into an H5MD file, as ``granpiston run`` does.
 Columns: median over seeds of the simulation's own seconds (MD: the engine's run_md; langevin:
 run_langevin, the integration with its streaming into the file; "kernel": the numba
 integration alone) and of the whole run (set-up and file creation included), the median
@@ -23,13 +24,13 @@ import numpy as np
 from piston_cli import config, runner
 from piston_cli.io.h5md import read_run
 
-BASE = dict(alpha=0.85, M=2000.0, T1=1.0, T2=1.0, t_end=1e6, record=dict(per_decade=100, t_min=1.0),
-            stop=dict(wall_distance=3.0, max_events=50_000_000))
+BASE = dict(alpha=0.85, M=2000.0, T1=1.0, T2=1.0, t_end=1e10, record=dict(per_decade=100, t_min=1.0))
 
 
 def scene(N: int, model: str, seed: int) -> config.RunConfig:
     s = math.sqrt(N / 100.0)
-    return config.from_dict(dict(BASE, model=model, N1=N, N2=N, Lx=100.0 * s, Ly=50.0 * s, seed=seed))
+    return config.from_dict(dict(BASE, model=model, N1=N, N2=N, Lx=100.0 * s, Ly=50.0 * s, seed=seed,
+                                 stop=dict(wall_distance=3.0 * s, max_events=20_000_000_000)))
 
 
 def measure(N: int, model: str, seeds: int, tmp: Path) -> dict:

@@ -204,8 +204,10 @@ def ode_collapse(N: int, scaling: str = "fixed") -> float:
     return r.t_final if r.stop_reason == "wall_distance" else math.inf
 
 
-def fmt_q(est, ci, event) -> str:
-    g = lambda v: ">" + f"{v:.3g}" if math.isinf(v) else f"{v:.3g}"
+def fmt_q(est, ci, event, t_last: float = math.inf) -> str:
+    """median [q1, q3] (median's 95 % interval); a quantile beyond the last collapse is "> t_last"
+    (the last time any run reached)."""
+    g = lambda v: f"> {t_last:.3g}" if math.isinf(v) else f"{v:.3g}"
     if not np.any(event):
         return "-"
     parts = [g(v) for v in est]
@@ -213,7 +215,7 @@ def fmt_q(est, ci, event) -> str:
     if np.all(np.isfinite(ci)):
         s += f" (median 95 %: {ci[1, 0]:.2g}-{ci[1, 1]:.2g})"
     elif not np.all(np.isnan(ci)):
-        s += f" (median 95 %: {ci[1, 0]:.2g}-{'inf' if math.isinf(ci[1, 1]) else f'{ci[1, 1]:.2g}'})"
+        s += f" (median 95 %: {ci[1, 0]:.2g}-{f'> {t_last:.2g}' if math.isinf(ci[1, 1]) else f'{ci[1, 1]:.2g}'})"
     return s
 
 
@@ -268,7 +270,7 @@ def print_table(sizes, md_dirs: dict[int, str], seeds: int, scaling: str) -> dic
             t_max = d["t"].max() if d["t"].size else math.nan
             data[(N, "MD")] = (d["t"], d["event"])
             print(f"| {N} | MD, {d['t'].size} runs | {int(d['event'].sum())} (last t {t_max:.3g}) | "
-                  f"{fmt_q(est, ci, d['event'])} | {ratio:.3g} | {cost} |", flush=True)
+                  f"{fmt_q(est, ci, d['event'], t_max)} | {ratio:.3g} | {cost} |", flush=True)
         for fs in (1.0, 0.3):
             L = run_langevin(N, seeds, fs, scaling)
             data[(N, f"langevin {fs:g}")] = (L["t"], L["event"])
@@ -324,8 +326,8 @@ def figure(results: dict, path: str) -> None:
             far = [f"N = {N}: {label}, median {km_quantiles(*v)[1] / scales(N, scaling)['t0']:.1e}"
                    for (N, label), v in sorted(data.items()) if label != "ODE" and km_quantiles(*v)[1] > 1e9 * scales(N, scaling)["t0"]]
             ax.set_xlim(lo, 1e9)
-            ax.text(0.98, 0.5, "off scale (t_c / t0):\n" + "\n".join(far), transform=ax.transAxes, ha="right",
-                    fontsize=7, va="center")
+            ax.text(0.02, 0.97, "off scale (t_c / t0):\n" + "\n".join(far), transform=ax.transAxes, ha="left",
+                    fontsize=7, va="top")
         ax.set_xlabel("collapse time t_c / t0")
         ax.set_title(f"scaling {scaling!r} (Gamma = 1.21)")
         ax.grid(alpha=0.3)

@@ -42,21 +42,21 @@ OPTS = dict(K.NO_NRT, cache=False)
 
 
 @njit(**OPTS)
-def _full(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
+def _full(order, md):
+    D = md.disk_rows
     buf = stack_i64(40)  # K.SCAN_BUF_SIZE
     for i in order:
         buf[K.BUF_CELL] = -1  # each call a prediction of its own, as after a crossing
-        K.predict(i, D[i * K.ND + K.TL], -1, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S,
-                  I)
+        K.predict(i, D[i * K.ND + K.TL], -1, buf, md)
 
 
 @njit(**OPTS)
-def _partial(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
+def _partial(order, md):
+    D = md.disk_rows
     buf = stack_i64(40)  # K.SCAN_BUF_SIZE
     for i in order:
         buf[K.BUF_CELL] = -1  # each call a prediction of its own, as after a crossing
-        K.predict(i, D[i * K.ND + K.TL], i & 3, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S,
-                  I)
+        K.predict(i, D[i * K.ND + K.TL], i & 3, buf, md)
 
 
 @njit(cache=False, inline="always")
@@ -70,8 +70,9 @@ def _cell_of(i, G, Q):
 
 
 @njit(**OPTS)
-def _walk(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
+def _walk(order, md):
     """The 9 cell lists of a full prediction, walked without evaluating the pairs."""
+    DI, G, head, Q = md.disk_rows_i64, md.int_rows, md.cell_head, md.params_int
     acc = 0
     for i in order:
         side, nx, ny, cx, cy = _cell_of(i, G, Q)
@@ -85,8 +86,10 @@ def _walk(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
 
 
 @njit(**OPTS)
-def _scan(order, D, DI, G, GF, et, EI, head, P, Q, S, bl, bh, I):
+def _scan(order, md):
     """The 9 cell lists walked with the pair times (no walls, crossings or writes)."""
+    D, DI, G, head = md.disk_rows, md.disk_rows_i64, md.int_rows, md.cell_head
+    P, Q = md.params_float, md.params_int
     acc = 0
     sigma2 = P[K.P_SIGMA] * P[K.P_SIGMA]
     for i in order:
@@ -150,7 +153,7 @@ def main(argv=None):
         eng.advance_all()
         eng.rebuild()  # a sync point: renumbered in cell order, as after every sync
         e = eng
-        args = (order, e.Df, e.DI, e.Gf, e.GF, e.et, e.Gf, e.head, e.P, e.Q, e.S, e.bl, e.bh, e.I)
+        args = (order, e.md)
         occ = N / (2 * e.Q[K.Q_NX] * e.Q[K.Q_NY])
         print(f"area fraction {eta}, N = {N}: cells {e.P[K.P_WX]:.2f} sigma wide, "
               f"{2 * occ:.2f} disks per cell of a chamber's region")
@@ -158,7 +161,7 @@ def main(argv=None):
                         ("  walk + pair times", _scan), ("partial predict (3 cells)", _partial)):
             print(f"  {name:28s} {_best_ns(f, args, CALLS):6.1f} ns")
         print(f"  {'cell move (unlink + link)':28s} "
-              f"{_best_ns(_cell_move, (order, e.DI, e.Gf, e.head), CALLS):6.1f} ns")
+              f"{_best_ns(_cell_move, (order, e.md.disk_rows_i64, e.md.int_rows, e.head), CALLS):6.1f} ns")
     # the queue in a hold model: N + 1 events, the earliest one moved later by Exp(1)
     for n in (N, 100 * N):
         hh, hb, bt = Qm.allocate(n + 1, _aligned_zeros)  # aligned as in the engine

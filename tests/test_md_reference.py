@@ -76,6 +76,7 @@ class FastStepper:
         eng = engine.Engine(cfg)
         if superblocks:
             eng.hh, eng.hb, eng.bt = queue.allocate(eng.N + 1, engine._aligned_zeros, 1, queue.SUPER_SHIFT)
+            eng.md = eng.arrays()
         eng.load_state(st)
         eng.Q[K.Q_LOOKAHEAD] = int(lookahead)
         if sync:

@@ -104,11 +104,12 @@ def crossing_time_inv(k, n, width, pos, vel, ivel):
 
 
 @njit(cache=True, error_model="numpy")
-def sort_by_cell(D, G, perm, P, Q):
+def sort_by_cell(md, perm):
     """Renumber the disks in cell order (side, then x-major cell) so that the disks a neighbour
     scan visits are close in memory. A stable counting sort, run at sync points only (so the
     numbering is a function of the synchronised state); perm[k] is the original index (the
     writer's order) of the disk now at k. Allocates (outside the event loop)."""
+    D, G, P, Q = md.disk_rows, md.int_rows, md.params_float, md.params_int
     N = Q[Q_N]
     n0 = Q[Q_NX] * Q[Q_NY]
     n1 = Q[Q_NX + 1] * Q[Q_NY + 1]
@@ -140,9 +141,11 @@ def sort_by_cell(D, G, perm, P, Q):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def cross_cell(i, DI, G, EI, head, Q, I):
-    """Disk i crosses into the neighbouring cell in direction EI[i * NG + EPART]; returns it."""
-    dirn = EI[ux(i * NG + EPART)]
+def cross_cell(i, md):
+    """Disk i crosses into the neighbouring cell in direction G[i * NG + EPART] (its event's);
+    returns it."""
+    DI, G, head, Q, I = md.disk_rows_i64, md.int_rows, md.cell_head, md.params_int, md.state_int
+    dirn = G[ux(i * NG + EPART)]
     _move_cell(i, dirn, DI, G, head, Q, I)
     return dirn
 

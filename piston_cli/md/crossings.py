@@ -70,11 +70,15 @@ def _prefetch_crossing_disks(i, D, G, bl, head, Q):
 
 
 @njit(**NO_NRT)
-def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
+def run_tick(md):
     """Run the deferred crossings of the next non-empty tick (I_KNEXT, at time S_TBUCKET) and
     find the next non-empty tick. Called by the event loop when no event comes before the tick;
     a function of its own (one call per tick, ~1e3 crossings in the dilute benchmark), so that
     the crossings' loop is compiled and register-allocated apart from the event loop."""
+    D, DI, G, GF = md.disk_rows, md.disk_rows_i64, md.int_rows, md.int_rows_f64
+    et, head, bl, bh = md.event_time, md.cell_head, md.bucket_link, md.bucket_head
+    hh, hb, bt = md.queue_heap, md.queue_record, md.queue_block_time
+    P, Q, S, I = md.params_float, md.params_int, md.state_float, md.state_int
     k = I[I_KNEXT]
     if k == K_NONE:  # no tick pending (the loop never calls then: S_TBUCKET is inf)
         return
@@ -150,9 +154,9 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
             G[ux(i * NG + CC)] = bc
             if tp + best < te0:
                 et[ux(i)] = tp + best
-                EI[ux(i * NG + ETYPE)] = EV_DISK
-                EI[ux(i * NG + EPART)] = bj2
-                EI[ux(i * NG + ECNT)] = bc
+                G[ux(i * NG + ETYPE)] = EV_DISK
+                G[ux(i * NG + EPART)] = bj2
+                G[ux(i * NG + ECNT)] = bc
                 changed = True
         # the next crossing, against the disk's event (a collision or a wall: never a crossing)
         # (times by reciprocals: a crossing time off by a rounding error changes nothing here)
@@ -164,8 +168,8 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
         tl = min(tcx + P[ux(P_DX + side)] * abs(iu), tcy + P[ux(P_DY + side)] * abs(iw))
         if tc < INF and not bucket_try(i, tp, tc, dirc, tl, bl, bh, P, S, I):
             et[ux(i)] = tp + tc
-            EI[ux(i * NG + ETYPE)] = EV_CELL
-            EI[ux(i * NG + EPART)] = dirc
+            G[ux(i * NG + ETYPE)] = EV_CELL
+            G[ux(i * NG + EPART)] = dirc
             changed = True
         # the event changes for about one crossing in eight, almost always to an earlier time:
         # the queue's inlined decrease serves that case, its whole update (a call) the rest
@@ -178,7 +182,7 @@ def run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
         # the moving piston learns of a disk that entered its zone; the zone test is done here, so
         # that the call is made only for the few disks in the zone's columns
         if Q[Q_FIXED] == 0 and zone_column(cx, side, I):
-            if piston_check(i, tp, D, G, et, EI, P, Q, S, I):
+            if piston_check(i, tp, md):
                 queue_update_call(Q[Q_N], et, hh, hb, bt)
         i = nxt
         nxt = nxt2

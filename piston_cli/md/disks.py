@@ -53,9 +53,10 @@ def add_kinetic_energy(i, de, G, S):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def collide_disks(i, j, t, D, G, P, Q, S, I):
+def collide_disks(i, j, t, md):
     """Disk-disk collision of i and j, both at time t (TC model: elastic if either collided less
     than tc ago)."""
+    D, G, P, S, I = md.disk_rows, md.int_rows, md.params_float, md.state_float, md.state_int
     m = P[P_M]
     dx = D[ux(i * ND + RX)] - D[ux(j * ND + RX)]
     dy = D[ux(i * ND + RY)] - D[ux(j * ND + RY)]
@@ -88,8 +89,9 @@ def collide_disks(i, j, t, D, G, P, Q, S, I):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def hit_wall(i, typ, t, D, G, P, I):
-    """Disk i hits a box wall or the fixed piston at time t."""
+def hit_wall(i, typ, t, md):
+    """Disk i hits a box wall (EV_WALLX, EV_WALLY) at time t."""
+    D, I = md.disk_rows, md.state_int
     if typ == EV_WALLX:
         D[ux(i * ND + VX)] = -D[ux(i * ND + VX)]
         I[I_WCOLL] += 1

@@ -212,8 +212,8 @@ class Engine:
         self.N = N
         self.cell_cap = max(4 * N + 64, CELL_CAP_MIN)
         self.D = _aligned_zeros(N, K.ND)
-        # one int row per disk and one for the piston: G (disk columns) and EI (event columns)
-        # are the same array (layout.py), so an event touches one int cache line per disk
+        # one int row per disk and one for the piston: the disk's columns and its event's share
+        # the row (layout.py), so an event touches one int cache line per disk
         self.G = _aligned_zeros(N + 1, K.NG, np.int64)
         self.perm = np.arange(N, dtype=np.int64)  # engine index -> writer's disk index
         self._sync_buf: dict[str, np.ndarray] | None = None  # sync_arrays' copies
@@ -221,14 +221,6 @@ class Engine:
         # 4 lines, the ones the look-ahead requests (queue.queue_prefetch_block)
         self.et = _aligned_zeros(N + 1)
         self.et[:] = np.inf
-        self.EI = self.G
-        # the kernels take the rows flat (row i at [i * 8, i * 8 + 8): a constant stride instead
-        # of a multiply by the row length in every address of the neighbour scan's chain) and
-        # through views of other types: DI the int column of D (LNK), GF the float one of G (CT)
-        self.Df = self.D.reshape(-1)
-        self.DI = self.Df.view(np.int64)
-        self.Gf = self.G.reshape(-1)
-        self.GF = self.Gf.view(np.float64)
         # int32 heads (disk indices; MAX_DISKS): half the bytes of random accesses of int64
         # heads, and a cell column's three heads straddle a cache line in 2 of 16 alignments
         # instead of 2 of 8
@@ -250,6 +242,25 @@ class Engine:
         self.out = np.zeros((BUFFER_SAMPLES, K.NO))
         self.outi = np.zeros((BUFFER_SAMPLES, K.NOI), np.int64)
         self.extra_samples = 0  # the sample at a stop time that is not on the grid
+        self.md = self.arrays()
+
+    def arrays(self) -> K.MdArrays:
+        """The kernels' bundle of this engine's arrays (built once, in __init__; again only by
+        a test that replaces one of them).
+
+        The kernels take the rows flat (row i at [i * 8, i * 8 + 8): a constant stride instead
+        of a multiply by the row length in every address of the neighbour scan's chain) and
+        through views of other types: the int64 view of the float rows for their link column
+        (LNK), the float64 view of the int rows for their cached time (CT)."""
+        D = self.D.reshape(-1)
+        G = self.G.reshape(-1)
+        return K.MdArrays(
+            disk_rows=D, disk_rows_i64=D.view(np.int64), int_rows=G,
+            int_rows_f64=G.view(np.float64), event_time=self.et, cell_head=self.head,
+            queue_heap=self.hh, queue_record=self.hb, queue_block_time=self.bt,
+            bucket_link=self.bl, bucket_head=self.bh, params_float=self.P, params_int=self.Q,
+            state_float=self.S, state_int=self.I, sample_time=self.outt, sample_float=self.out,
+            sample_int=self.outi)
 
     # ---- state in and out
     def load_state(self, st: MdState) -> None:
@@ -340,19 +351,16 @@ class Engine:
 
     def rebuild(self) -> None:
         self.set_grids()
-        K.sort_by_cell(self.Df, self.Gf, self.perm, self.P, self.Q)
-        K.rebuild(self.Df, self.DI, self.Gf, self.GF, self.et, self.Gf, self.head, self.hh, self.hb, self.bt,
-                  self.bl, self.bh, self.P, self.Q, self.S, self.I)
+        K.sort_by_cell(self.md, self.perm)
+        K.rebuild(self.md)
         self.I[K.I_SYNC_N0] = self.I[K.I_EVENTS]
 
     def advance_all(self) -> None:
-        K.advance_all(self.Df, self.P, self.Q, self.S)
+        K.advance_all(self.md)
 
     def loop_args(self, times, snaps, budget: int) -> tuple:
         """The event loop's arguments (also what precompile.loop_types types)."""
-        return (self.Df, self.DI, self.Gf, self.GF, self.et, self.Gf, self.head, self.hh, self.hb,
-                self.bt, self.bl, self.bh, self.P, self.Q, self.S, self.I, times, snaps, self.outt,
-                self.out, self.outi, budget)
+        return (self.md, times, snaps, budget)
 
     def run_block(self, times, snaps, budget: int) -> int:
         # the large-N loop (its prefetch pipeline) is a separate compilation (kernel._specialised)
@@ -366,7 +374,7 @@ class Engine:
     def positions(self, t_abs: float):
         N = self.N
         x, y, vx, vy = (np.empty(N) for _ in range(4))
-        K.positions_at(t_abs, self.Df, self.S, self.Q, x, y, vx, vy)
+        K.positions_at(t_abs, self.md, x, y, vx, vy)
         pos = np.empty((N, 2))
         vel = np.empty((N, 2))
         pos[self.perm, 0] = x

@@ -8,6 +8,7 @@ Units: lengths in sigma, masses in m, k_B = 1.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 from piston_cli.md.simd import ROW_LAYOUT
 
@@ -24,9 +25,9 @@ assert ROW_LAYOUT == (RX, RY, VX, VY, TL, ND)  # the vector scan (simd.py) reads
 #      read and written through GF, a float64 view of the same memory (engine: G.view())
 SIDE, CT, CELL, CP, CC = 0, 1, 2, 4, 5
 NG = 8
-# ---- event columns EI[k, :] (k = 0..N, N is the piston); the time is et[k]. They are the spare
-#      columns of G: the engine passes one (N + 1) x NG array as both G and EI, so an event
-#      touches one int row (64 bytes, one cache line) per disk instead of two.
+# ---- event columns G[k, :] (k = 0..N, N is the piston); the time is event_time[k]. They are
+#      the spare columns of the int rows (G has N + 1 rows, row N the piston's event), so an
+#      event touches one int row (64 bytes, one cache line) per disk instead of two.
 ETYPE, EPART, ECNT = 3, 6, 7
 NE = NG
 # ---- event types
@@ -87,3 +88,30 @@ ST_WALL_DISTANCE, ST_TEMPERATURE_RATIO, ST_MAX_EVENTS, ST_STALL = 5, 6, 7, 8
 LOOKAHEAD_N = 20_000
 #: the temperature-ratio stop is checked every this many events (and at every sample)
 TRATIO_CHECK_EVENTS = 1024
+
+#: The arrays of one run, as every kernel that reads across concerns takes them (one argument
+#: instead of a list of arrays; numba passes a named tuple of arrays field by field, and an
+#: attribute read is free once compiled). Built once by the engine. The kernels read the rows
+#: flat (disk i's float row at disk_rows[i * ND : i * ND + ND], its int row at
+#: int_rows[i * NG : i * NG + NG]) and name the fields in their bodies by the short names of the
+#: row comments above (D, DI, G, GF, P, Q, S, I):
+MdArrays = namedtuple("MdArrays", (
+    "disk_rows",         # D  float64[N * ND]: position, velocity, local time, link, last collision, counter
+    "disk_rows_i64",     # DI int64 view of disk_rows: its cell-list link column LNK
+    "int_rows",          # G  int64[(N + 1) * NG]: side, cell, cached best collision, and each particle's event
+    "int_rows_f64",      # GF float64 view of int_rows: its cached collision time column CT
+    "event_time",        # et float64[N + 1]: each particle's event time (N: the piston), from S_TBASE
+    "cell_head",         # int32[2, cells]: first disk of each cell's list, per side
+    "queue_heap",        # hh queue.py: the 8-ary heap over the blocks' minima (with its header)
+    "queue_record",      # hb queue.py: per block (superblock) its heap slot and earliest particle
+    "queue_block_time",  # bt queue.py: per block (superblock) its earliest event time
+    "bucket_link",       # bl buckets.py: per disk its deferred crossing's links, tick, direction
+    "bucket_head",       # bh buckets.py: the first disk of each tick's bucket (a ring)
+    "params_float",      # P  float parameters (P_*)
+    "params_int",        # Q  int parameters (Q_*)
+    "state_float",       # S  float state (S_*)
+    "state_int",         # I  int state (I_*)
+    "sample_time",       # outt the sample buffer's times (absolute)
+    "sample_float",      # out  its float columns (O_*)
+    "sample_int",        # outi its int columns (OI_*)
+))

@@ -42,13 +42,12 @@ def _time_limit(times, snaps, tbase, I):
 LOOKAHEAD = False
 
 
-def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times, snaps, outt, out,
-               outi, budget):
+def _run_block(md, times, snaps, budget):
     """Run events until a block boundary; return a status code (ST_*).
 
-    times: absolute sample times (all of them; the next is times[I_ISAMPLE]); snaps: absolute
-    snapshot times (next snaps[I_ISNAP]); outt/out/outi: the sample buffer (I_NBUF rows used);
-    budget: at most this many events in this call.
+    md: the run's arrays (layout.MdArrays); times: absolute sample times (all of them; the next
+    is times[I_ISAMPLE]); snaps: absolute snapshot times (next snaps[I_ISNAP]); budget: at most
+    this many events in this call. Samples go to md's sample buffer (I_NBUF rows used).
 
     Each event is processed in two steps: its own update (collision, reflection, cell change)
     names at most two disks to re-predict and whether the piston's event must be recomputed;
@@ -59,10 +58,13 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
     LOOKAHEAD_N disks, Q_LOOKAHEAD), adds a three-stage pipeline of prefetches over the next
     three events; with the flag a compile-time constant, the small-N loop carries none of it.
     """
+    D, G, et = md.disk_rows, md.int_rows, md.event_time
+    hh, hb, bt = md.queue_heap, md.queue_record, md.queue_block_time
+    P, Q, S, I = md.params_float, md.params_int, md.state_float, md.state_int
     N = Q[Q_N]
     ntimes = times.shape[0]
     nsnap = snaps.shape[0]
-    nbufmax = outt.shape[0]
+    nbufmax = md.sample_time.shape[0]
     max_events = Q[Q_MAX_EVENTS]
     sync_events = Q[Q_SYNC_EVENTS]
     stall_events = Q[Q_STALL_EVENTS]
@@ -94,11 +96,11 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                 if ts <= te:
                     if I[I_NBUF] >= nbufmax:
                         return ST_BUFFER
-                    record_sample(times[ux(I[I_ISAMPLE])], outt, out, outi, P, Q, S, I)
+                    record_sample(times[ux(I[I_ISAMPLE])], md)
                     I[I_ISAMPLE] += 1
                     if I[I_ISAMPLE] >= ntimes:
                         return ST_END
-                    st = stop_check(S, P, Q, I)
+                    st = stop_check(md)
                     if st >= 0:
                         S[S_TSTOP] = tbase + S[S_T]
                         return st
@@ -115,13 +117,13 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
                 return ST_BUDGET
             # ---- deferred cell crossings due before the next event: run the tick's whole bucket
             if te >= S[S_TBUCKET]:
-                run_tick(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I)
+                run_tick(md)
                 continue
 
         # ---- one event: its own update (first request the rows of the likely next event's
         #      particle; with the look-ahead they were requested two events ago, see the tail)
         if not lookahead:
-            prefetch_runner_up(N, D, G, hh, hb)
+            prefetch_runner_up(N, md)
         S[S_T] = te
         p1 = -1  # disks to re-predict
         p2 = -1
@@ -130,26 +132,26 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
         piston_moved = False  # the piston's event time changed: restore the queue for it
         if top == N:
             rescan_piston = True
-            p1 = piston_event(te, D, G, EI, P, Q, S, I)
+            p1 = piston_event(te, md)
         else:
             i = top
-            typ = EI[ux(i * NG + ETYPE)]
+            typ = G[ux(i * NG + ETYPE)]
             advance(i, te, D)
             p1 = i
             if typ == EV_DISK:
-                j = EI[ux(i * NG + EPART)]
-                if D[ux(j * ND + CNT)] != EI[ux(i * NG + ECNT)]:
+                j = G[ux(i * NG + EPART)]
+                if D[ux(j * ND + CNT)] != G[ux(i * NG + ECNT)]:
                     I[I_NSTALE] += 1
                 else:
                     advance(j, te, D)
-                    collide_disks(i, j, te, D, G, P, Q, S, I)
+                    collide_disks(i, j, te, md)
                     p2 = j
             elif typ == EV_CELL:
-                scan1 = cross_cell(i, DI, G, EI, head, Q, I)
+                scan1 = cross_cell(i, md)
             elif typ == EV_FPISTON:
-                hit_fixed_piston(i, te, D, G, P, S, I)
+                hit_fixed_piston(i, te, md)
             else:
-                hit_wall(i, typ, te, D, G, P, I)
+                hit_wall(i, typ, te, md)
 
         # ---- common tail: re-predict the disks named above, then restore the queue for them,
         #      then the piston (look-ahead: the partner's 9 first disks were requested with the
@@ -161,36 +163,35 @@ def _run_block(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I, times
             idx = p1 if k == 0 else p2
             if idx < 0:
                 continue
-            predict(idx, te, scan1 if k == 0 else -1, buf, D, DI, G, GF, et, EI, head, bl, bh, P,
-                    Q, S, I)
+            predict(idx, te, scan1 if k == 0 else -1, buf, md)
         if lookahead:  # the guessed next event's last stage, overlapping the queue updates
-            pipeline_early(guess, p1, p2, N, D, G, EI, et, hh, hb, bt, head, Q)
+            pipeline_early(guess, p1, p2, N, md)
         for k in range(2):
             idx = p1 if k == 0 else p2
             if idx < 0:
                 continue
             queue_update(idx, et, hh, hb, bt)
             if not fixed and not rescan_piston and in_zone(idx, G, P, I):
-                if piston_check(idx, te, D, G, et, EI, P, Q, S, I):
+                if piston_check(idx, te, md):
                     piston_moved = True
         if rescan_piston:
-            piston_full(te, D, DI, G, et, EI, head, P, Q, S, I)
+            piston_full(te, md)
             piston_moved = True
         if piston_moved and not fixed:
             queue_update_call(N, et, hh, hb, bt)
         if lookahead:
-            guess = pipeline_tail(guess, p1, p2, N, D, G, EI, et, hh, hb, bt, head, Q)
+            guess = pipeline_tail(guess, p1, p2, N, md)
         I[I_EVENTS] += 1
         n_done += 1
 
         # ---- stops that can happen at any event
         if rescan_piston and P[P_WALL_DIST] > 0.0:
-            st = stop_check(S, P, Q, I)
+            st = stop_check(md)
             if st >= 0:
                 S[S_TSTOP] = tbase + te
                 return st
         if P[P_TRATIO] > 0.0 and (I[I_EVENTS] & (TRATIO_CHECK_EVENTS - 1)) == 0:
-            st = stop_check(S, P, Q, I)
+            st = stop_check(md)
             if st >= 0:
                 S[S_TSTOP] = tbase + te
                 return st

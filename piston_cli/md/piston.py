@@ -49,9 +49,10 @@ def _contact_time(i, t, X, V, D, G, P):
 
 
 @njit(**NO_NRT)
-def set_zone(S, P, Q, I):
+def set_zone(md):
     """Zone columns of each side's grid: those a disk can touch the piston from while the piston
     stays within P_ZONE of the zone centre S_XZ."""
+    P, Q, S, I = md.params_float, md.params_int, md.state_float, md.state_int
     eps = 1e-9 * P[P_SIGMA]
     for s in range(2):
         # a disk may be up to P_DX outside its cell (deferred crossings)
@@ -64,14 +65,16 @@ def set_zone(S, P, Q, I):
 
 
 @njit(**NO_NRT)
-def piston_full(t, D, DI, G, et, EI, head, P, Q, S, I):
+def piston_full(t, md):
     """Re-predict the piston's event from scratch (its zone, walls and zone disks) at time t;
     the caller restores the queue (queue_update of particle N). Called, not inlined (see
     piston_event)."""
+    D, DI, G, et, head = md.disk_rows, md.disk_rows_i64, md.int_rows, md.event_time, md.cell_head
+    P, Q, S, I = md.params_float, md.params_int, md.state_float, md.state_int
     N = Q[Q_N]
     if Q[Q_FIXED] != 0:
         et[N] = INF
-        EI[N * NG + ETYPE] = EV_NONE
+        G[N * NG + ETYPE] = EV_NONE
         return
     I[I_NZONE] += 1
     X, V = piston_at(t, S, P)
@@ -101,9 +104,9 @@ def piston_full(t, D, DI, G, et, EI, head, P, Q, S, I):
                     part = i
                 i = DI[ux(i * ND + LNK)]
     et[N] = t + best
-    EI[N * NG + ETYPE] = typ
-    EI[N * NG + EPART] = part
-    EI[N * NG + ECNT] = int(D[ux(part * ND + CNT)]) if part >= 0 else 0
+    G[N * NG + ETYPE] = typ
+    G[N * NG + EPART] = part
+    G[N * NG + ECNT] = int(D[ux(part * ND + CNT)]) if part >= 0 else 0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -121,28 +124,31 @@ def in_zone(i, G, P, I):
 
 
 @njit(**NO_NRT)
-def piston_check(i, t, D, G, et, EI, P, Q, S, I):
+def piston_check(i, t, md):
     """After disk i changed (at time t): make it the piston's event if it hits first (the
     caller restores the queue for particle N). Returns True if the piston's event changed.
     Called, not inlined (see piston_event), and only for a disk in the zone: its callers test
     that first (in_zone, or run_tick with the disk's column at hand), so that a disk outside it
     costs no call."""
+    D, G, et, P, Q, S = (md.disk_rows, md.int_rows, md.event_time, md.params_float, md.params_int,
+                         md.state_float)
     X, V = piston_at(t, S, P)
     tt = t + _contact_time(i, t, X, V, D, G, P)
     N = Q[Q_N]
     if tt < et[N]:
         et[N] = tt
-        EI[N * NG + ETYPE] = EV_PDISK
-        EI[N * NG + EPART] = i
-        EI[N * NG + ECNT] = int(D[ux(i * ND + CNT)])
+        G[N * NG + ETYPE] = EV_PDISK
+        G[N * NG + EPART] = i
+        G[N * NG + ECNT] = int(D[ux(i * ND + CNT)])
         return True
     return False
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _hit_piston(i, t, D, G, P, Q, S, I):
+def _hit_piston(i, t, md):
     """Disk i hits the moving piston at time t (piston advanced to t); also the fixed piston
     (M = inf, V = 0) when a face is inelastic (see hit_fixed_piston)."""
+    D, G, P, S, I = md.disk_rows, md.int_rows, md.params_float, md.state_float, md.state_int
     m = P[P_M]
     u = D[ux(i * ND + VX)]
     e0 = kinetic_energy(i, D, m)
@@ -170,11 +176,12 @@ def _hit_piston(i, t, D, G, P, Q, S, I):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def hit_fixed_piston(i, t, D, G, P, S, I):
+def hit_fixed_piston(i, t, md):
     """Disk i hits the fixed piston (M = inf) at time t: a reflection, its impulse booked on its
     side's force. Elastic faces only: a fixed piston with an inelastic face (alpha_p < 1) is run
     as a moving piston of infinite mass (engine.INT_PARAMETERS, Q_FIXED = 0; _hit_piston), so
     that this code, inlined in the event loop, is what it was before alpha_p existed."""
+    D, G, P, S, I = md.disk_rows, md.int_rows, md.params_float, md.state_float, md.state_int
     u = D[ux(i * ND + VX)]
     D[ux(i * ND + VX)] = -u
     if G[ux(i * NG + SIDE)] == 0:
@@ -187,7 +194,7 @@ def hit_fixed_piston(i, t, D, G, P, S, I):
 
 
 @njit(**NO_NRT)
-def piston_event(te, D, G, EI, P, Q, S, I):
+def piston_event(te, md):
     """The moving piston's own event at te (a disk, a wall or its zone's edge); returns the disk
     it hit, to re-predict, or -1. The caller re-predicts the piston (piston_full).
 
@@ -195,14 +202,16 @@ def piston_event(te, D, G, EI, P, Q, S, I):
     on every inlined copy (numba issue #8989), and inlined, the piston's helpers would make up
     a third of the loop's compile, while a piston event is at most one in a few events (fig. 1)
     and none with a fixed piston (the speed benchmarks)."""
+    D, G, P, Q, S, I = (md.disk_rows, md.int_rows, md.params_float, md.params_int, md.state_float,
+                        md.state_int)
     N = Q[Q_N]
-    typ = EI[N * NG + ETYPE]
+    typ = G[N * NG + ETYPE]
     if typ == EV_PDISK:
-        i = EI[N * NG + EPART]
-        if D[ux(i * ND + CNT)] == EI[N * NG + ECNT]:
+        i = G[N * NG + EPART]
+        if D[ux(i * ND + CNT)] == G[N * NG + ECNT]:
             advance_piston(te, S, P)
             advance(i, te, D)
-            _hit_piston(i, te, D, G, P, Q, S, I)
+            _hit_piston(i, te, md)
             return i
         return -1
     advance_piston(te, S, P)
@@ -213,5 +222,5 @@ def piston_event(te, D, G, EI, P, Q, S, I):
         S[S_X] = min(max(S[S_X], 0.0), P[P_LX])
     elif typ == EV_ZONE:
         S[S_XZ] = S[S_X]
-        set_zone(S, P, Q, I)
+        set_zone(md)
     return -1

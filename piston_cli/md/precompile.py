@@ -219,36 +219,33 @@ def compile_callees(a: tuple) -> None:
     (SSA) run_block's IR before its type inference needs these: it then loads them from the
     cache instead of compiling them, off the compile's critical path (a kernel not ready in time
     is compiled by both). ``a``: the loop's arguments."""
-    D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I = a[:16]
-    outt, out, outi = a[18:21]
-    K.record_sample.compile(_types((0.0, outt, out, outi, P, Q, S, I)))
-    K.stop_check.compile(_types((S, P, Q, I)))
-    K.run_tick.compile(_types(a[:16]))
-    K.piston_event.compile(_types((0.0, D, G, EI, P, Q, S, I)))
-    K.piston_full.compile(_types((0.0, D, DI, G, et, EI, head, P, Q, S, I)))
-    K.set_zone.compile(_types((S, P, Q, I)))
+    md = a[0]
+    K.record_sample.compile(_types((0.0, md)))
+    K.stop_check.compile(_types((md,)))
+    K.run_tick.compile(_types((md,)))
+    K.piston_event.compile(_types((0.0, md)))
+    K.piston_full.compile(_types((0.0, md)))
+    K.set_zone.compile(_types((md,)))
 
 
 def compile_after_loop(a: tuple) -> None:
     """Compile (or load) what a run calls only after its first block of events: the positions
     of a snapshot and the final advance of all disks. Done while the run waits for the second
     process, instead of after the loop. ``a``: the loop's arguments."""
-    D, P, Q, S = a[0], a[12], a[13], a[14]
+    md = a[0]
     x = np.zeros(1)
-    K.positions_at.compile(_types((0.0, D, S, Q, x, x, x, x)))
-    K.advance_all.compile(_types((D, P, Q, S)))
+    K.positions_at.compile(_types((0.0, md, x, x, x, x)))
+    K.advance_all.compile(_types((md,)))
 
 
 def predict_call_types(a: tuple) -> tuple:
     """The numba types of rebuild's call of predict_call: a disk's index, the time, the
     literal -1 (no crossing direction), which numba types as Literal[int](-1), the scan's stack
-    buffer, then the arrays; ``a``: the loop's arguments."""
+    buffer, then the arrays (layout.MdArrays); ``a``: the loop's arguments."""
     from numba import types
 
-    D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I = a[:16]
     buf = types.Array(types.int64, 1, "C")  # rebuild's stack buffer
-    return (types.int64, types.float64, types.literal(-1), buf) + _types(
-        (D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I))
+    return (types.int64, types.float64, types.literal(-1), buf) + _types((a[0],))
 
 
 def compile_predict(a: tuple) -> None:

@@ -18,8 +18,9 @@ from piston_cli.md.scans import BUF_CELL, BUF_N, BUF_SIDE, buf_cell, scan_buf, s
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def predict(i, t, scan, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
-    """New event of disk i, which is at time t (D[i * ND + TL] == t).
+def predict(i, t, scan, buf, md):
+    """New event of disk i, which is at time t (D[i * ND + TL] == t): its event time et[i] and
+    the event columns of its int row (ETYPE, EPART, ECNT), and its cached best collision.
 
     scan = -1: full prediction (all 9 neighbour cells); scan = 0..3: the disk just crossed into
     its cell in direction scan, only the newly adjacent cells are scanned and the cached best
@@ -31,6 +32,9 @@ def predict(i, t, scan, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
     event loop: before each event's predictions; a prediction changes no list). The same
     candidates in the same order, so the same result.
     """
+    D, DI, G, GF = md.disk_rows, md.disk_rows_i64, md.int_rows, md.int_rows_f64
+    et, head, bl, bh = md.event_time, md.cell_head, md.bucket_link, md.bucket_head
+    P, Q, S, I = md.params_float, md.params_int, md.state_float, md.state_int
     sigma = P[P_SIGMA]
     h = 0.5 * sigma
     sigma2 = sigma * sigma
@@ -122,12 +126,12 @@ def predict(i, t, scan, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I):
 
     if typ == EV_DISK:
         et[ux(i)] = bt
-        EI[ux(i * NG + EPART)] = bj
-        EI[ux(i * NG + ECNT)] = bc
+        G[ux(i * NG + EPART)] = bj
+        G[ux(i * NG + ECNT)] = bc
     else:
         et[ux(i)] = t + tbest if typ != EV_NONE else INF
-        EI[ux(i * NG + EPART)] = part
-    EI[ux(i * NG + ETYPE)] = typ
+        G[ux(i * NG + EPART)] = part
+    G[ux(i * NG + ETYPE)] = typ
 
 
 #: predict as a function of its own for rebuild (N calls per sync, the call costs nothing

@@ -16,8 +16,11 @@ from piston_cli.md.piston import piston_at
 
 
 @njit(**NO_NRT)
-def record_sample(t_abs, outt, out, outi, P, Q, S, I):
-    """Append the observables at absolute time t_abs (>= every processed event) to the buffer."""
+def record_sample(t_abs, md):
+    """Append the observables at absolute time t_abs (>= every processed event) to the sample
+    buffer (sample_time, sample_float, sample_int; I_NBUF rows used)."""
+    outt, out, outi = md.sample_time, md.sample_float, md.sample_int
+    P, Q, S, I = md.params_float, md.params_int, md.state_float, md.state_int
     k = I[I_NBUF]
     X, V = piston_at(t_abs - S[S_TBASE], S, P)
     outt[k] = t_abs
@@ -49,9 +52,10 @@ def record_sample(t_abs, outt, out, outi, P, Q, S, I):
 
 
 @njit(**NO_NRT)
-def stop_check(S, P, Q, I):
+def stop_check(md):
     """Wall-distance and temperature-ratio stop conditions on the current state (called, not
     inlined: at most once per sample, per piston event or per TRATIO_CHECK_EVENTS events)."""
+    P, Q, S = md.params_float, md.params_int, md.state_float
     if P[P_WALL_DIST] > 0.0:
         X = piston_at(S[S_T], S, P)[0]
         if X < P[P_WALL_DIST] or P[P_LX] - X < P[P_WALL_DIST]:
@@ -66,8 +70,9 @@ def stop_check(S, P, Q, I):
 
 
 @njit(**NO_NRT)
-def positions_at(t_abs, D, S, Q, outx, outy, outvx, outvy):
+def positions_at(t_abs, md, outx, outy, outvx, outvy):
     """Positions (and velocities) of all disks at absolute time t_abs (no state change)."""
+    D, Q, S = md.disk_rows, md.params_int, md.state_float
     t = t_abs - S[S_TBASE]
     for i in range(Q[Q_N]):
         dt = t - D[i * ND + TL]

@@ -21,8 +21,11 @@ from piston_cli.md.scans import BUF_CELL
 
 
 @njit(**NO_NRT)
-def rebuild(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
+def rebuild(md):
     """Rebuild cells, energies and all events from the disks' positions (all at S_T)."""
+    D, DI, G, head = md.disk_rows, md.disk_rows_i64, md.int_rows, md.cell_head
+    bl, bh, P, Q, S, I = (md.bucket_link, md.bucket_head, md.params_float, md.params_int,
+                          md.state_float, md.state_int)
     N = Q[Q_N]
     m = P[P_M]
     t = S[S_T]
@@ -52,16 +55,17 @@ def rebuild(D, DI, G, GF, et, EI, head, hh, hb, bt, bl, bh, P, Q, S, I):
     buf = stack_i64(40)  # SCAN_BUF_SIZE
     buf[BUF_CELL] = -1
     for i in range(N):
-        predict_call(i, t, -1, buf, D, DI, G, GF, et, EI, head, bl, bh, P, Q, S, I)
+        predict_call(i, t, -1, buf, md)
     S[S_XZ] = piston_at(t, S, P)[0]
-    set_zone(S, P, Q, I)
-    piston_full(t, D, DI, G, et, EI, head, P, Q, S, I)
-    queue_build(et, hh, hb, bt)
+    set_zone(md)
+    piston_full(t, md)
+    queue_build(md.event_time, md.queue_heap, md.queue_record, md.queue_block_time)
 
 
 @njit(**NO_NRT)
-def advance_all(D, P, Q, S):
+def advance_all(md):
     """Move every disk and the piston to the current time S_T and move the time base there."""
+    D, P, Q, S = md.disk_rows, md.params_float, md.params_int, md.state_float
     N = Q[Q_N]
     t = S[S_T]
     for i in range(N):

@@ -19,15 +19,20 @@ The kernels live in modules by concern (each one's docstring says what it holds)
 
 Design (after Smallenburg's EDMD; measurements in docs/performance.md):
 
-* State is plain arrays. Per disk, one 64-byte row of floats (position, velocity, local time,
+* State is plain arrays, which the kernels take as one named tuple, ``md``
+  (``layout.MdArrays``: ``md.disk_rows``, ``md.int_rows``, ``md.event_time``, ``md.cell_head``,
+  ``md.queue_heap``, ``md.params_float``, ``md.state_int``, ...), built once by the engine; the
+  event loop is ``run_block(md, times, snaps, budget)``, an event handler ``f(i, t, md)``, and
+  only the leaf helpers of one concern (the queue, the scans, the buckets, a disk's free flight)
+  take their few arrays. Per disk, one 64-byte row of floats (position, velocity, local time,
   cell-list link, time of last collision, collision counter) and one of ints (side, cached best
   collision time, cell, cached partner and its counter, and the event's type, partner and
-  partner counter: ``EI`` is the same array as ``G``, which has N + 1 rows, row N the piston's
-  event). The kernels take the rows flat: disk i's float row is ``D[i * ND : i * ND + ND]``, its
-  int row ``G[i * NG : i * NG + NG]``; the link (an int among the floats) is read through the
-  int64 view ``DI`` of D, the cached time (a float among the ints) through the float64 view
-  ``GF`` of G. Positions are stored at the disk's local time ``D[i * ND + TL]`` and advanced
-  lazily.
+  partner counter; N + 1 int rows, row N the piston's event). The rows are flat: disk i's float
+  row is ``D[i * ND : i * ND + ND]`` (``D = md.disk_rows``), its int row ``G[i * NG : i * NG +
+  NG]`` (``G = md.int_rows``); the link (an int among the floats) is read through the int64
+  view ``DI = md.disk_rows_i64``, the cached time (a float among the ints) through the float64
+  view ``GF = md.int_rows_f64``. Positions are stored at the disk's local time
+  ``D[i * ND + TL]`` and advanced lazily.
 * One event per particle (index N is the piston), in a two-level queue keyed on the event time
   ``et`` (queue.py: blocks of consecutive particles, an 8-ary heap over the blocks' minima; above
   queue.SUPER_N particles a third level, superblocks of 32 blocks, between them): a

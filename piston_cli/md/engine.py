@@ -579,7 +579,7 @@ def _finish(eng: Engine, status: int, writer, wall0: float) -> MdResult:
             t_stop = max(t_stop, float(S[K.S_TPREV]))
         S[K.S_TSTOP] = t_stop
         if I[K.I_HAVE_PREV] == 0 or t_stop > S[K.S_TPREV]:
-            K.record_sample(t_stop, eng.outt, eng.out, eng.outi, eng.P, eng.Q, S, I)
+            K.record_sample(t_stop, eng.md)
             eng.extra_samples = 1
             eng.drain(writer)
     else:

@@ -2,7 +2,8 @@
 
 The kernels live in modules by concern (each one's docstring says what it holds):
 
-* layout.py     the columns of the state rows and the slots of the parameter and state arrays
+* layout.py     the columns of the state rows, the slots of the parameter and state arrays, and
+                the bundle of arrays that the kernels take (MdArrays)
 * jit.py        numba options, compiled copies of a kernel with other constants
 * cells.py      cell lists, cell crossings' geometry, the renumbering in cell order
 * disks.py      a disk's free flight, energy, disk-disk and wall collisions (rules.py's rules)
@@ -14,7 +15,7 @@ The kernels live in modules by concern (each one's docstring says what it holds)
 * lookahead.py  the look-ahead's prefetches (large N)
 * samples.py    samples of the observables, stop conditions, snapshot positions
 * sync.py       sync points: rebuild every event, move the time base
-* loop.py       the event loop, run_block (and run_block_lookahead)
+* loop.py       the event loop, run_block (and run_block_lookahead): pop, dispatch, re-predict
 * queue.py      the event queue; rules.py the collision rules; simd.py, intrinsics.py helpers
 
 Design (after Smallenburg's EDMD; measurements in docs/performance.md):

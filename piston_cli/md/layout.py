@@ -1,6 +1,7 @@
 """The layout of the MD state arrays: the columns of a disk's float and int rows, the slots of
 the parameter arrays P (float) and Q (int) and of the state arrays S (float) and I (int), the
-event types, the sample buffer's columns and the event loop's status codes.
+event types, the sample buffer's columns, the event loop's status codes, and the named bundle of
+all these arrays that the kernels take (MdArrays).
 
 Units: lengths in sigma, masses in m, k_B = 1.
 """
@@ -93,8 +94,9 @@ TRATIO_CHECK_EVENTS = 1024
 #: instead of a list of arrays; numba passes a named tuple of arrays field by field, and an
 #: attribute read is free once compiled). Built once by the engine. The kernels read the rows
 #: flat (disk i's float row at disk_rows[i * ND : i * ND + ND], its int row at
-#: int_rows[i * NG : i * NG + NG]) and name the fields in their bodies by the short names of the
-#: row comments above (D, DI, G, GF, P, Q, S, I):
+#: int_rows[i * NG : i * NG + NG]) and name the fields in their bodies by the short names that
+#: start each field's comment (D, DI, G, GF, et, head, hh, hb, bt, bl, bh, P, Q, S, I, ...), as
+#: do the leaf helpers of one concern that take a few arrays (the queue, the scans, the buckets):
 MdArrays = namedtuple("MdArrays", (
     "disk_rows",         # D  float64[N * ND]: position, velocity, local time, link, last collision, counter
     "disk_rows_i64",     # DI int64 view of disk_rows: its cell-list link column LNK

@@ -1,10 +1,10 @@
 """The event loop: run events until a block boundary (samples, snapshots, sync, budgets, stops).
 
 ``run_block`` is the textbook step, repeated: pop the next event (queue_top), dispatch it (its own
-update, ``dispatch``), re-predict the particles it changed (``repredict``, then ``requeue``). A
-block boundary (``block_boundary``) and the stops that can come at any event (``event_stop``)
-are checked around it; the look-ahead's prefetches (large N, lookahead.py) sit between the steps.
-The helpers are inlined into the loop, each with one call site.
+update, ``dispatch``), re-predict the particles it changed (``repredict``, then ``requeue``). The
+block boundaries (samples, snapshots, sync, budgets, ticks) are checked before it, the stops
+that can come at any event after it; the look-ahead's prefetches (large N, lookahead.py) sit
+between the steps. The helpers are inlined into the loop, each with one call site.
 """
 
 from __future__ import annotations
@@ -43,53 +43,6 @@ def _time_limit(times, snaps, tbase, I):
     return tl
 
 
-#: block_boundary's answers besides a status code: process the event, or pop again
-NO_BOUNDARY, AGAIN = -1, -2
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def block_boundary(te, times, snaps, tbase, n_done, budget, md):
-    """Before the event at te: a status code (ST_*) if the block ends here (a snapshot is due,
-    the sample buffer is full, the samples are done, a stop, the sync point, the event budgets);
-    AGAIN after recording a sample or running a tick of deferred crossings (the next event may
-    have changed); NO_BOUNDARY otherwise. The checks in this order on every event would give the
-    same results: the loop calls this only when one of them can fire."""
-    S, I, Q = md.state_float, md.state_int, md.params_int
-    ntimes = times.shape[0]
-    if I[I_ISNAP] < snaps.shape[0]:
-        tsn = snaps[ux(I[I_ISNAP])] - tbase
-        if tsn <= te and (I[I_ISAMPLE] >= ntimes or tsn <= times[ux(I[I_ISAMPLE])] - tbase):
-            return ST_SNAPSHOT
-    if I[I_ISAMPLE] < ntimes:
-        ts = times[ux(I[I_ISAMPLE])] - tbase
-        if ts <= te:
-            if I[I_NBUF] >= md.sample_time.shape[0]:
-                return ST_BUFFER
-            record_sample(times[ux(I[I_ISAMPLE])], md)
-            I[I_ISAMPLE] += 1
-            if I[I_ISAMPLE] >= ntimes:
-                return ST_END
-            st = stop_check(md)
-            if st >= 0:
-                S[S_TSTOP] = tbase + S[S_T]
-                return st
-            return AGAIN
-    else:
-        return ST_END
-    if I[I_EVENTS] - I[I_SYNC_N0] >= Q[Q_SYNC_EVENTS]:
-        return ST_SYNC
-    if Q[Q_MAX_EVENTS] >= 0 and I[I_EVENTS] >= Q[Q_MAX_EVENTS]:
-        S[S_TSTOP] = tbase + S[S_T]
-        return ST_MAX_EVENTS
-    if n_done >= budget:
-        return ST_BUDGET
-    # deferred cell crossings due before the next event: run the tick's whole bucket
-    if te >= S[S_TBUCKET]:
-        run_tick(md)
-        return AGAIN
-    return NO_BOUNDARY
-
-
 @njit(cache=True, inline="always", error_model="numpy")
 def dispatch(top, te, N, md):
     """The event of particle top at time te, its own update: a disk-disk collision (unless
@@ -98,28 +51,33 @@ def dispatch(top, te, N, md):
     direction (scan1: a partial scan; -1: a full one) and whether the piston's event is to be
     re-predicted from scratch."""
     D, G, I = md.disk_rows, md.int_rows, md.state_int
+    p1 = -1
     p2 = -1
     scan1 = -1
+    rescan_piston = False
     if top == N:
-        return piston_event(te, md), p2, scan1, True
-    i = top
-    typ = G[ux(i * NG + ETYPE)]
-    advance(i, te, D)
-    if typ == EV_DISK:
-        j = G[ux(i * NG + EPART)]
-        if D[ux(j * ND + CNT)] != G[ux(i * NG + ECNT)]:
-            I[I_NSTALE] += 1
-        else:
-            advance(j, te, D)
-            collide_disks(i, j, te, md)
-            p2 = j
-    elif typ == EV_CELL:
-        scan1 = cross_cell(i, md)
-    elif typ == EV_FPISTON:
-        hit_fixed_piston(i, te, md)
+        rescan_piston = True
+        p1 = piston_event(te, md)
     else:
-        hit_wall(i, typ, te, md)
-    return i, p2, scan1, False
+        i = top
+        typ = G[ux(i * NG + ETYPE)]
+        advance(i, te, D)
+        p1 = i
+        if typ == EV_DISK:
+            j = G[ux(i * NG + EPART)]
+            if D[ux(j * ND + CNT)] != G[ux(i * NG + ECNT)]:
+                I[I_NSTALE] += 1
+            else:
+                advance(j, te, D)
+                collide_disks(i, j, te, md)
+                p2 = j
+        elif typ == EV_CELL:
+            scan1 = cross_cell(i, md)
+        elif typ == EV_FPISTON:
+            hit_fixed_piston(i, te, md)
+        else:
+            hit_wall(i, typ, te, md)
+    return p1, p2, scan1, rescan_piston
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -159,32 +117,6 @@ def requeue(p1, p2, rescan_piston, fixed, te, N, md):
         queue_update_call(N, et, hh, hb, bt)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def event_stop(rescan_piston, te, tbase, stall_events, md):
-    """After the event at te: a status code if a stop that can come at any event holds (the
-    piston near a wall after its own event, the temperature ratio every TRATIO_CHECK_EVENTS
-    events, a stall: events that no longer advance the time), else -1."""
-    P, S, I = md.params_float, md.state_float, md.state_int
-    if rescan_piston and P[P_WALL_DIST] > 0.0:
-        st = stop_check(md)
-        if st >= 0:
-            S[S_TSTOP] = tbase + te
-            return st
-    if P[P_TRATIO] > 0.0 and (I[I_EVENTS] & (TRATIO_CHECK_EVENTS - 1)) == 0:
-        st = stop_check(md)
-        if st >= 0:
-            S[S_TSTOP] = tbase + te
-            return st
-    if I[I_EVENTS] - I[I_STALL_N0] >= stall_events:
-        tnow = tbase + te
-        if tnow - S[S_STALL_T0] <= max(P[P_STALL_REL] * max(1.0, abs(tnow)), P[P_STALL_DT]):
-            S[S_TSTOP] = tnow
-            return ST_STALL
-        I[I_STALL_N0] = I[I_EVENTS]
-        S[S_STALL_T0] = tnow
-    return -1
-
-
 #: compile-time constant of run_block (numba freezes module globals): False in run_block, True in
 #: its copy run_block_lookahead (see specialised)
 LOOKAHEAD = False
@@ -202,8 +134,11 @@ def _run_block(md, times, snaps, budget):
     three events; with the flag a compile-time constant, the small-N loop carries none of it.
     """
     hh, hb = md.queue_heap, md.queue_record
-    Q, S, I = md.params_int, md.state_float, md.state_int
+    P, Q, S, I = md.params_float, md.params_int, md.state_float, md.state_int
     N = Q[Q_N]
+    ntimes = times.shape[0]
+    nsnap = snaps.shape[0]
+    nbufmax = md.sample_time.shape[0]
     max_events = Q[Q_MAX_EVENTS]
     sync_events = Q[Q_SYNC_EVENTS]
     stall_events = Q[Q_STALL_EVENTS]
@@ -213,10 +148,11 @@ def _run_block(md, times, snaps, budget):
     n_done = 0
     guess = -1  # look-ahead: the event after this one, as guessed at the end of the last one
     tbase = S[S_TBASE]  # moved only at sync points, outside this call
-    # the loop head's checks (block_boundary) run only when one of them can fire: when the next
-    # event reaches tlim (the next sample or snapshot time) or the next tick, or the events of
-    # this call reach nlim (sync, max_events, budget); one compare of each kind per event
-    # instead of ten loads and compares
+    # the loop head's checks (samples, snapshots, sync, event budgets, ticks) run only when one
+    # of them can fire: when the next event reaches tlim (the next sample or snapshot time) or
+    # the next tick, or the events of this call reach nlim (sync, max_events, budget). The same
+    # checks in the same order as on every event, so the same results; one compare of each
+    # kind per event instead of ten loads and compares.
     tlim = _time_limit(times, snaps, tbase, I)
     nlim = budget
     nlim = min(nlim, sync_events - (I[I_EVENTS] - I[I_SYNC_N0]))
@@ -226,12 +162,39 @@ def _run_block(md, times, snaps, budget):
         # ---- pop the next event (the queue keeps it until its particle is re-predicted)
         top, te = queue_top(hh, hb)
         if te >= tlim or n_done >= nlim or te >= S[S_TBUCKET]:
-            st = block_boundary(te, times, snaps, tbase, n_done, budget, md)
-            if st == AGAIN:
-                tlim = _time_limit(times, snaps, tbase, I)
+            # ---- a block boundary: a snapshot, a sample, the sync point, the budgets, a tick
+            if I[I_ISNAP] < nsnap:
+                tsn = snaps[ux(I[I_ISNAP])] - tbase
+                if tsn <= te and (I[I_ISAMPLE] >= ntimes or tsn <= times[ux(I[I_ISAMPLE])] - tbase):
+                    return ST_SNAPSHOT
+            if I[I_ISAMPLE] < ntimes:
+                ts = times[ux(I[I_ISAMPLE])] - tbase
+                if ts <= te:
+                    if I[I_NBUF] >= nbufmax:
+                        return ST_BUFFER
+                    record_sample(times[ux(I[I_ISAMPLE])], md)
+                    I[I_ISAMPLE] += 1
+                    if I[I_ISAMPLE] >= ntimes:
+                        return ST_END
+                    st = stop_check(md)
+                    if st >= 0:
+                        S[S_TSTOP] = tbase + S[S_T]
+                        return st
+                    tlim = _time_limit(times, snaps, tbase, I)
+                    continue
+            else:
+                return ST_END
+            if I[I_EVENTS] - I[I_SYNC_N0] >= sync_events:
+                return ST_SYNC
+            if max_events >= 0 and I[I_EVENTS] >= max_events:
+                S[S_TSTOP] = tbase + S[S_T]
+                return ST_MAX_EVENTS
+            if n_done >= budget:
+                return ST_BUDGET
+            # deferred cell crossings due before the next event: run the tick's whole bucket
+            if te >= S[S_TBUCKET]:
+                run_tick(md)
                 continue
-            if st != NO_BOUNDARY:
-                return st
         # (first request the rows of the likely next event's particle; with the look-ahead they
         # were requested two events ago, see the tail)
         if not lookahead:
@@ -250,9 +213,24 @@ def _run_block(md, times, snaps, budget):
             guess = pipeline_tail(guess, p1, p2, N, md)
         I[I_EVENTS] += 1
         n_done += 1
-        st = event_stop(rescan_piston, te, tbase, stall_events, md)
-        if st >= 0:
-            return st
+        # ---- stops that can come at any event
+        if rescan_piston and P[P_WALL_DIST] > 0.0:
+            st = stop_check(md)
+            if st >= 0:
+                S[S_TSTOP] = tbase + te
+                return st
+        if P[P_TRATIO] > 0.0 and (I[I_EVENTS] & (TRATIO_CHECK_EVENTS - 1)) == 0:
+            st = stop_check(md)
+            if st >= 0:
+                S[S_TSTOP] = tbase + te
+                return st
+        if I[I_EVENTS] - I[I_STALL_N0] >= stall_events:
+            tnow = tbase + te
+            if tnow - S[S_STALL_T0] <= max(P[P_STALL_REL] * max(1.0, abs(tnow)), P[P_STALL_DT]):
+                S[S_TSTOP] = tnow
+                return ST_STALL
+            I[I_STALL_N0] = I[I_EVENTS]
+            S[S_STALL_T0] = tnow
 
 
 run_block = specialised(_run_block, "run_block")

@@ -363,7 +363,7 @@ class Engine:
         return (self.md, times, snaps, budget)
 
     def run_block(self, times, snaps, budget: int) -> int:
-        # the large-N loop (its prefetch pipeline) is a separate compilation (kernel._specialised)
+        # the large-N loop (its prefetch pipeline) is a separate compilation (jit.specialised)
         lookahead = bool(self.Q[K.Q_LOOKAHEAD])
         precompile.wait(lookahead, example_loop_args)  # on a cold cache: compiled by a second process
         loop = K.run_block_lookahead if lookahead else K.run_block

@@ -1,10 +1,11 @@
 """The event loop: run events until a block boundary (samples, snapshots, sync, budgets, stops).
 
-``run_block`` is the textbook step, repeated: pop the next event (queue_top), dispatch it (its own
-update, ``dispatch``), re-predict the particles it changed (``repredict``, then ``requeue``). The
-block boundaries (samples, snapshots, sync, budgets, ticks) are checked before it, the stops
-that can come at any event after it; the look-ahead's prefetches (large N, lookahead.py) sit
-between the steps. The helpers are inlined into the loop, each with one call site.
+``run_block`` repeats the textbook step: pop the next event (queue_top), dispatch it (its own
+update), re-predict the particles it changed (predict, then the queue). The block boundaries are
+checked before it, the stops that can come at any event after it; the look-ahead's prefetches
+(large N, lookahead.py) sit between the steps. The steps are written inline, not as inlined
+helpers: numba re-runs its front end on every inlined copy, and as helpers they made the cold
+compile a third longer.
 """
 
 from __future__ import annotations
@@ -43,80 +44,6 @@ def _time_limit(times, snaps, tbase, I):
     return tl
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def dispatch(top, te, N, md):
-    """The event of particle top at time te, its own update: a disk-disk collision (unless
-    stale), a cell crossing, a reflection at a wall or at the fixed piston, or the moving
-    piston's event (top == N). Returns the disks to re-predict (p1, p2; -1: none), p1's crossing
-    direction (scan1: a partial scan; -1: a full one) and whether the piston's event is to be
-    re-predicted from scratch."""
-    D, G, I = md.disk_rows, md.int_rows, md.state_int
-    p1 = -1
-    p2 = -1
-    scan1 = -1
-    rescan_piston = False
-    if top == N:
-        rescan_piston = True
-        p1 = piston_event(te, md)
-    else:
-        i = top
-        typ = G[ux(i * NG + ETYPE)]
-        advance(i, te, D)
-        p1 = i
-        if typ == EV_DISK:
-            j = G[ux(i * NG + EPART)]
-            if D[ux(j * ND + CNT)] != G[ux(i * NG + ECNT)]:
-                I[I_NSTALE] += 1
-            else:
-                advance(j, te, D)
-                collide_disks(i, j, te, md)
-                p2 = j
-        elif typ == EV_CELL:
-            scan1 = cross_cell(i, md)
-        elif typ == EV_FPISTON:
-            hit_fixed_piston(i, te, md)
-        else:
-            hit_wall(i, typ, te, md)
-    return p1, p2, scan1, rescan_piston
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def repredict(p1, p2, scan1, te, buf, md):
-    """New events of the disks p1 and p2 (-1: none) at te; p1 by a partial scan if scan1 >= 0.
-    Both predictions come before both queue updates (requeue): the same results (a prediction
-    reads no queue), and the second scan's loads do not wait behind the first update's heap
-    walk."""
-    buf[BUF_CELL] = -1  # the event may have moved a disk: the second prediction may reuse
-    for k in range(2):  # the first one's neighbours, no earlier ones
-        idx = p1 if k == 0 else p2
-        if idx < 0:
-            continue
-        predict(idx, te, scan1 if k == 0 else -1, buf, md)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def requeue(p1, p2, rescan_piston, fixed, te, N, md):
-    """Restore the queue for the re-predicted disks p1, p2, then for the piston: its event
-    re-predicted from scratch after its own event (rescan_piston), else checked against each
-    disk in its zone."""
-    et, hh, hb, bt = md.event_time, md.queue_heap, md.queue_record, md.queue_block_time
-    G, P, I = md.int_rows, md.params_float, md.state_int
-    piston_moved = False  # the piston's event time changed: restore the queue for it
-    for k in range(2):
-        idx = p1 if k == 0 else p2
-        if idx < 0:
-            continue
-        queue_update(idx, et, hh, hb, bt)
-        if not fixed and not rescan_piston and in_zone(idx, G, P, I):
-            if piston_check(idx, te, md):
-                piston_moved = True
-    if rescan_piston:
-        piston_full(te, md)
-        piston_moved = True
-    if piston_moved and not fixed:
-        queue_update_call(N, et, hh, hb, bt)
-
-
 #: compile-time constant of run_block (numba freezes module globals): False in run_block, True in
 #: its copy run_block_lookahead (see specialised)
 LOOKAHEAD = False
@@ -129,11 +56,17 @@ def _run_block(md, times, snaps, budget):
     is times[I_ISAMPLE]); snaps: absolute snapshot times (next snaps[I_ISNAP]); budget: at most
     this many events in this call. Samples go to md's sample buffer (I_NBUF rows used).
 
+    Each event is processed in two steps: its own update (collision, reflection, cell change)
+    names at most two disks to re-predict and whether the piston's event must be recomputed;
+    then one common tail re-predicts them (one call site per helper keeps the inlined loop
+    small).
+
     run_block_lookahead, the same loop with LOOKAHEAD = True (the engine's choice above
     LOOKAHEAD_N disks, Q_LOOKAHEAD), adds a three-stage pipeline of prefetches over the next
     three events; with the flag a compile-time constant, the small-N loop carries none of it.
     """
-    hh, hb = md.queue_heap, md.queue_record
+    D, G, et = md.disk_rows, md.int_rows, md.event_time
+    hh, hb, bt = md.queue_heap, md.queue_record, md.queue_block_time
     P, Q, S, I = md.params_float, md.params_int, md.state_float, md.state_int
     N = Q[Q_N]
     ntimes = times.shape[0]
@@ -162,7 +95,6 @@ def _run_block(md, times, snaps, budget):
         # ---- pop the next event (the queue keeps it until its particle is re-predicted)
         top, te = queue_top(hh, hb)
         if te >= tlim or n_done >= nlim or te >= S[S_TBUCKET]:
-            # ---- a block boundary: a snapshot, a sample, the sync point, the budgets, a tick
             if I[I_ISNAP] < nsnap:
                 tsn = snaps[ux(I[I_ISNAP])] - tbase
                 if tsn <= te and (I[I_ISAMPLE] >= ntimes or tsn <= times[ux(I[I_ISAMPLE])] - tbase):
@@ -191,29 +123,76 @@ def _run_block(md, times, snaps, budget):
                 return ST_MAX_EVENTS
             if n_done >= budget:
                 return ST_BUDGET
-            # deferred cell crossings due before the next event: run the tick's whole bucket
+            # ---- deferred cell crossings due before the next event: run the tick's whole bucket
             if te >= S[S_TBUCKET]:
                 run_tick(md)
                 continue
-        # (first request the rows of the likely next event's particle; with the look-ahead they
-        # were requested two events ago, see the tail)
+
+        # ---- dispatch it: its own update (first request the rows of the likely next event's
+        #      particle; with the look-ahead they were requested two events ago, see the tail)
         if not lookahead:
             prefetch_runner_up(N, md)
         S[S_T] = te
-        # ---- dispatch it: its own update names the disks to re-predict
-        p1, p2, scan1, rescan_piston = dispatch(top, te, N, md)
-        # ---- re-predict them, then restore the queue for them and the piston (look-ahead: the
-        #      guessed next event's last stage overlaps the queue updates; the partner's 9 first
-        #      disks were requested with the event's own, one event ago)
-        repredict(p1, p2, scan1, te, buf, md)
-        if lookahead:
+        p1 = -1  # disks to re-predict
+        p2 = -1
+        scan1 = -1  # cell-crossing direction of p1 (partial scan) or -1
+        rescan_piston = False
+        piston_moved = False  # the piston's event time changed: restore the queue for it
+        if top == N:
+            rescan_piston = True
+            p1 = piston_event(te, md)
+        else:
+            i = top
+            typ = G[ux(i * NG + ETYPE)]
+            advance(i, te, D)
+            p1 = i
+            if typ == EV_DISK:
+                j = G[ux(i * NG + EPART)]
+                if D[ux(j * ND + CNT)] != G[ux(i * NG + ECNT)]:
+                    I[I_NSTALE] += 1
+                else:
+                    advance(j, te, D)
+                    collide_disks(i, j, te, md)
+                    p2 = j
+            elif typ == EV_CELL:
+                scan1 = cross_cell(i, md)
+            elif typ == EV_FPISTON:
+                hit_fixed_piston(i, te, md)
+            else:
+                hit_wall(i, typ, te, md)
+
+        # ---- re-predict: the disks named above, then restore the queue for them,
+        #      then the piston (look-ahead: the partner's 9 first disks were requested with the
+        #      event's own, one event ago). Both predictions come before both queue updates: the
+        #      same results (a prediction reads no queue), and the second scan's loads do not wait
+        #      behind the first update's heap walk.
+        buf[BUF_CELL] = -1  # the event may have moved a disk: the second prediction may reuse
+        for k in range(2):  # the first one's neighbours, no earlier ones
+            idx = p1 if k == 0 else p2
+            if idx < 0:
+                continue
+            predict(idx, te, scan1 if k == 0 else -1, buf, md)
+        if lookahead:  # the guessed next event's last stage, overlapping the queue updates
             pipeline_early(guess, p1, p2, N, md)
-        requeue(p1, p2, rescan_piston, fixed, te, N, md)
+        for k in range(2):
+            idx = p1 if k == 0 else p2
+            if idx < 0:
+                continue
+            queue_update(idx, et, hh, hb, bt)
+            if not fixed and not rescan_piston and in_zone(idx, G, P, I):
+                if piston_check(idx, te, md):
+                    piston_moved = True
+        if rescan_piston:
+            piston_full(te, md)
+            piston_moved = True
+        if piston_moved and not fixed:
+            queue_update_call(N, et, hh, hb, bt)
         if lookahead:
             guess = pipeline_tail(guess, p1, p2, N, md)
         I[I_EVENTS] += 1
         n_done += 1
-        # ---- stops that can come at any event
+
+        # ---- stops that can happen at any event
         if rescan_piston and P[P_WALL_DIST] > 0.0:
             st = stop_check(md)
             if st >= 0:
@@ -231,7 +210,5 @@ def _run_block(md, times, snaps, budget):
                 return ST_STALL
             I[I_STALL_N0] = I[I_EVENTS]
             S[S_STALL_T0] = tnow
-
-
 run_block = specialised(_run_block, "run_block")
 run_block_lookahead = specialised(_run_block, "run_block_lookahead", LOOKAHEAD=True)

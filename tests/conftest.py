@@ -54,3 +54,18 @@ def cold_cache_run(tmp_path_factory):
     proc = subprocess.run([sys.executable, "-c", _COLD_RUN], env=env, capture_output=True, text=True,
                           timeout=900)
     return cache, proc
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(session, config, items):
+    """The bounds-checked event loop (test_md_bounds) compiles for minutes in two subprocesses:
+    the test that checks them runs last, and they start when the collection is done (below),
+    beside the rest of the suite."""
+    bounds = [it for it in items if it.nodeid.startswith("tests/test_md_bounds.py")]
+    items[:] = [it for it in items if it not in bounds] + bounds
+
+
+def pytest_collection_finish(session):
+    bounds = [it for it in session.items if it.nodeid.startswith("tests/test_md_bounds.py")]
+    if bounds and not session.config.option.collectonly:
+        bounds[0].module.start_checked_runs()

@@ -7,11 +7,16 @@ disks), the same with the large-N look-ahead loop forced on, a constant-pressure
 with no right gas, a dilute gas whose cell crossings are deferred to ticks, and a dense gas
 against a fixed piston. The runs must end cleanly and bit for bit as the unchecked loop's."""
 
+import atexit
 import json
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
+
+import pytest
 
 SCENES = {
     "piston": dict(N1=120, N2=80, alpha=0.9, M=20.0, Lx=40.0, Ly=20.0, T1=1.0, T2=0.5,
@@ -63,19 +68,33 @@ print(json.dumps(hashes(json.loads(sys.argv[1]), (int(sys.argv[2]),))))
 '''
 
 
-def test_event_loop_stays_inside_its_arrays(tmp_path):
-    # two processes, one per loop (the small-N loop and the look-ahead one), side by side: each
-    # compiles its loop with the checks (~1 min), numba compiling one function at a time
-    procs = []
+#: the checked runs, started by tests/conftest.py when this test is collected (their compiles take
+#: minutes, and run beside the rest of the suite), as {look-ahead flag: Popen}
+_CHECKED = {}
+
+
+def start_checked_runs():
+    """Start the two checked subprocesses, one per loop (the small-N loop and the look-ahead one):
+    each compiles its loop with the checks (minutes), numba compiling one function at a time."""
+    if _CHECKED:
+        return
+    cache = Path(tempfile.mkdtemp(prefix="granpiston-bounds-"))
+    atexit.register(shutil.rmtree, cache, True)
     for la in (0, 1):
-        env = dict(os.environ, NUMBA_BOUNDSCHECK="1", NUMBA_CACHE_DIR=str(tmp_path / f"nb{la}"),
+        env = dict(os.environ, NUMBA_BOUNDSCHECK="1", NUMBA_CACHE_DIR=str(cache / f"nb{la}"),
                    GRANPISTON_PRECOMPILE="0")
-        procs.append(subprocess.Popen([sys.executable, "-c", CHILD, json.dumps(SCENES), str(la)],
-                                      env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                      text=True))
+        proc = subprocess.Popen([sys.executable, "-c", CHILD, json.dumps(SCENES), str(la)], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        atexit.register(proc.kill)  # an interrupted session leaves no compile behind
+        _CHECKED[la] = proc
+
+
+@pytest.mark.timeout(2400)
+def test_event_loop_stays_inside_its_arrays():
+    start_checked_runs()  # already running when conftest started them at collection
     checked = {}
-    for p in procs:
-        out, err = p.communicate(timeout=900)
+    for p in _CHECKED.values():
+        out, err = p.communicate(timeout=2000)
         assert p.returncode == 0, err[-3000:]
         checked.update(json.loads(out.strip().splitlines()[-1]))
     ns = {}

@@ -147,6 +147,28 @@ def _set_attr(obj, key: str, value: Any) -> None:
     obj.attrs[key] = arr
 
 
+def checked_block(specs: Mapping[str, tuple], times, values: Mapping[str, Any], copy: bool):
+    """(times, {name: array}) of one block of samples, checked against the declared observables
+    ``specs`` {name: (dtype, per-sample shape)}: every one present, none extra, each with one row
+    per time. ``copy``: arrays the caller may reuse afterwards are copied."""
+    t = np.asarray(times, dtype=np.float64).reshape(-1)
+    m = t.shape[0]
+    missing = [k for k in specs if k not in values]
+    extra = [k for k in values if k not in specs]
+    if missing or extra:
+        raise ValueError(f"append: missing observables {missing}, undeclared observables {extra}")
+    blocks = {}
+    for name, (dtype, shape) in specs.items():
+        v = (np.array if copy else np.asarray)(values[name], dtype=dtype)
+        if v.shape != (m, *shape):
+            if v.ndim == 0 and m == 1 and shape == ():
+                v = v.reshape(1)
+            else:
+                raise ValueError(f"append: {name!r} has shape {v.shape}, expected {(m, *shape)}")
+        blocks[name] = v
+    return t, blocks
+
+
 class H5MDWriter:
     """Streaming writer of one run file (see the module docstring for layout and crash safety).
 
@@ -344,21 +366,8 @@ class H5MDWriter:
     def append(self, times, values: Mapping[str, Any]) -> None:
         """Append one block of samples; ``step`` gets the running sample index."""
         self._require_open()
-        t = np.asarray(times, dtype=np.float64).reshape(-1)
+        t, blocks = checked_block(self._specs, times, values, copy=False)
         m = t.shape[0]
-        missing = [k for k in self._specs if k not in values]
-        extra = [k for k in values if k not in self._specs]
-        if missing or extra:
-            raise ValueError(f"append: missing observables {missing}, undeclared observables {extra}")
-        blocks = {}
-        for name, (dtype, shape) in self._specs.items():
-            v = np.asarray(values[name], dtype=dtype)
-            if v.shape != (m, *shape):
-                if v.ndim == 0 and m == 1 and shape == ():
-                    v = v.reshape(1)
-                else:
-                    raise ValueError(f"append: {name!r} has shape {v.shape}, expected {(m, *shape)}")
-            blocks[name] = v
         if m == 0:
             return
         n0 = self.n_samples

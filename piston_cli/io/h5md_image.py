@@ -28,7 +28,8 @@ import numpy as np
 from h5py import h5a, h5f, h5g, h5d, h5p, h5s, h5t
 
 from piston_cli.errors import OutputError, RunInterrupted
-from piston_cli.io.h5md import CREATOR, H5MD_VERSION, STATUSES, _obs_dtype, default_author
+from piston_cli.io.h5md import (CREATOR, H5MD_VERSION, STATUSES, _obs_dtype, checked_block,
+                                 default_author)
 
 #: runs with at most this many samples may be written in one piece (9 observables: ~7 MB held)
 MAX_SAMPLES = 100_000
@@ -118,21 +119,9 @@ class H5MDImageWriter:
     def append(self, times, values: Mapping[str, Any]) -> None:
         """Append one block of samples (checked as :meth:`H5MDWriter.append` checks them)."""
         self._require_open()
-        t = np.asarray(times, dtype=np.float64).reshape(-1)
+        # copies: the caller may reuse its buffers before the file is written
+        t, blocks = checked_block(self._specs, times, values, copy=True)
         m = t.shape[0]
-        missing = [k for k in self._specs if k not in values]
-        extra = [k for k in values if k not in self._specs]
-        if missing or extra:
-            raise ValueError(f"append: missing observables {missing}, undeclared observables {extra}")
-        blocks = {}
-        for name, (dtype, shape) in self._specs.items():
-            v = np.array(values[name], dtype=dtype)  # a copy: the caller may reuse its buffers
-            if v.shape != (m, *shape):
-                if v.ndim == 0 and m == 1 and shape == ():
-                    v = v.reshape(1)
-                else:
-                    raise ValueError(f"append: {name!r} has shape {v.shape}, expected {(m, *shape)}")
-            blocks[name] = v
         if m == 0:
             return
         self._times.append(t.copy())

@@ -96,9 +96,9 @@ def stats(sweep_dir, as_json, figure, onset_fraction, eta_collapse, wall_distanc
     if figure:
         st.plot(result, figure)
     if profiles_dir:
-        from piston_cli.analysis.profiles import sweep_means
+        from piston_cli.stats import profile_means
 
-        for params, path, n in sweep_means(sweep_dir, profiles_dir):
+        for params, path, n in profile_means(sweep_dir, profiles_dir):
             label = " ".join(f"{k}={v}" for k, v in params.items()) or "(one point)"
             click.echo(f"profiles: {path} (mean of {n} runs, {label})", err=True)
     if as_json:

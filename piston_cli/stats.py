@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from piston_cli.analysis.collapse import quartiles  # noqa: F401 (re-exported)
 from piston_cli.errors import GranpistonError, OutputError
 
 Z95 = 1.959963984540054
@@ -37,15 +38,6 @@ def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     lo = 0.0 if k == 0 else max(0.0, center - half)  # exact ends for 0 and n successes
     hi = 1.0 if k == n else min(1.0, center + half)
     return (lo, hi)
-
-
-def quartiles(values: Iterable[float | None]) -> dict[str, Any]:
-    """n, median, q1, q3 of the values that are not None/nan (linear interpolation)."""
-    v = np.array([x for x in values if x is not None and not (isinstance(x, float) and math.isnan(x))], float)
-    if v.size == 0:
-        return dict(n=0, median=None, q1=None, q3=None)
-    q1, med, q3 = np.percentile(v, [25, 50, 75])
-    return dict(n=int(v.size), median=float(med), q1=float(q1), q3=float(q3))
 
 
 def _key(params: Mapping[str, Any], keys: Sequence[str]) -> tuple:
@@ -256,3 +248,30 @@ def _qplot(ax, xs, qs, marker, ls, color, label):
     lo = np.array([q["q1"] for q in qs if q["median"] is not None])
     hi = np.array([q["q3"] for q in qs if q["median"] is not None])
     ax.errorbar(xs[m], med, yerr=[med - lo, hi - med], fmt=marker + ls, color=color, capsize=3, label=label)
+
+
+def profile_means(sweep_dir, out_dir) -> list[tuple[dict, Path, int]]:
+    """One ensemble-mean file per parameter point of a sweep (its completed runs with
+    profiles): [(params, file, runs)]. Files are out_dir/point<k>.h5, k in the points' order."""
+    from piston_cli.analysis.profiles import ensemble_mean, read_profiles, write_mean
+    from piston_cli.sampling import sample_times
+    from piston_cli.sweep import read_index
+
+    sweep_dir, out_dir = Path(sweep_dir), Path(out_dir)
+    doc = read_index(sweep_dir)
+    keys = list(doc.get("vary", {}))
+    groups: dict[tuple, list[dict]] = {}
+    for r in doc.get("runs", []):
+        if r.get("status") == "completed":
+            groups.setdefault(_key(r.get("params", {}), keys), []).append(r)
+    written = []
+    for k, (key, entries) in enumerate(groups.items()):
+        runs = [read_profiles(sweep_dir / e["file"]) for e in entries]
+        cfg = runs[0].cfg
+        grid = sample_times(cfg.record, cfg.t_end)
+        mean = ensemble_mean(runs, grid)
+        path = write_mean(out_dir / f"point{k}.h5", mean, cfg, [e["file"] for e in entries])
+        written.append((dict(entries[0].get("params", {})), path, len(runs)))
+    if not written:
+        raise GranpistonError(f"{sweep_dir}: no completed runs to average")
+    return written

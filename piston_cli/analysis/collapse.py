@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, Iterable
 
 import numpy as np
 
@@ -76,3 +77,12 @@ def reversal(t, x, x0):
         time_of_max=float(t[k]),
         return_time=float(t[back[0]]) if back.size else None,
     )
+
+
+def quartiles(values: Iterable[float | None]) -> dict[str, Any]:
+    """n, median, q1, q3 of the values that are not None/nan (linear interpolation)."""
+    v = np.array([x for x in values if x is not None and not (isinstance(x, float) and math.isnan(x))], float)
+    if v.size == 0:
+        return dict(n=0, median=None, q1=None, q3=None)
+    q1, med, q3 = np.percentile(v, [25, 50, 75])
+    return dict(n=int(v.size), median=float(med), q1=float(q1), q3=float(q3))

@@ -73,7 +73,7 @@ def load(sweep_dir: str | Path, grid: np.ndarray = GRID) -> Ensemble:
     from piston_cli.analysis.collapse import first_collapse
     from piston_cli.config import from_dict
     from piston_cli.io.h5md import read_run
-    from piston_cli.sweep import read_index
+    from piston_cli.io.sweep_index import read_index
 
     d = Path(sweep_dir)
     if not d.is_dir():
@@ -131,7 +131,7 @@ def at(ens: Ensemble, t: float) -> float | None:
 
 def summary(ens: Ensemble, times: Sequence[float] = TIMES) -> dict:
     """The numbers of the figure for one ensemble."""
-    from piston_cli.stats import quartiles
+    from piston_cli.analysis.collapse import quartiles
 
     lo, hi = wilson(ens.left, ens.collapsed)
     return dict(

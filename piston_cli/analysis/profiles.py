@@ -135,34 +135,6 @@ def write_mean(path, mean: dict, cfg, files: list[str]) -> Path:
     return path
 
 
-def sweep_means(sweep_dir, out_dir) -> list[tuple[dict, Path, int]]:
-    """One ensemble-mean file per parameter point of a sweep (its completed runs with
-    profiles): [(params, file, runs)]. Files are out_dir/point<k>.h5, k in the points' order."""
-    from piston_cli.config import from_dict
-    from piston_cli.sampling import sample_times
-    from piston_cli.stats import _key
-    from piston_cli.sweep import read_index
-
-    sweep_dir, out_dir = Path(sweep_dir), Path(out_dir)
-    doc = read_index(sweep_dir)
-    keys = list(doc.get("vary", {}))
-    groups: dict[tuple, list[dict]] = {}
-    for r in doc.get("runs", []):
-        if r.get("status") == "completed":
-            groups.setdefault(_key(r.get("params", {}), keys), []).append(r)
-    written = []
-    for k, (key, entries) in enumerate(groups.items()):
-        runs = [read_profiles(sweep_dir / e["file"]) for e in entries]
-        cfg = runs[0].cfg
-        grid = sample_times(cfg.record, cfg.t_end)
-        mean = ensemble_mean(runs, grid)
-        path = write_mean(out_dir / f"point{k}.h5", mean, cfg, [e["file"] for e in entries])
-        written.append((dict(entries[0].get("params", {})), path, len(runs)))
-    if not written:
-        raise GranpistonError(f"{sweep_dir}: no completed runs to average")
-    return written
-
-
 # ---------------------------------------------------------------- homogeneity measures
 def compressed_side(X, Lx) -> np.ndarray:
     """Per sample, the chamber (0 left, 1 right) that is the shorter one."""

@@ -15,10 +15,9 @@ from typing import Any, Mapping
 import numpy as np
 
 from piston_cli.config import parse_override
-from piston_cli.errors import OutputError
+from piston_cli.io.sweep_index import INDEX_NAME, read_index  # noqa: F401 (re-exported)
 from piston_cli.sweep.plan import SweepPlan, rerun_command
 
-INDEX_NAME = "index.json"
 INDEX_VERSION = 1
 STATUSES = ("pending", "running", "completed", "interrupted", "failed")
 SWEEP_LOCK = ".sweep.lock"
@@ -137,16 +136,6 @@ def _jsonable(v):
     if isinstance(v, (list, tuple)):
         return [_jsonable(x) for x in v]
     return v
-
-
-def read_index(out_dir: Path) -> dict:
-    p = Path(out_dir) / INDEX_NAME
-    try:
-        return json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise OutputError(f"{out_dir}: no {INDEX_NAME}; not a sweep directory (run granpiston sweep first)") from None
-    except (OSError, ValueError) as exc:
-        raise OutputError(f"{p}: unreadable sweep index ({exc})") from None
 
 
 _WORKER_KEYS = ("host", "pid", "ran", "task_seconds", "warm_seconds", "numba_new", "numba_compiled")

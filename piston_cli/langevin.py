@@ -121,6 +121,14 @@ def _cool(E, kappa, dt):
 
 
 @numba.njit(cache=True)
+def _cool_both(P, X, X2, E1, E2, h):
+    """Both gases cooled over h at their current lengths X, X2 (the splitting's cooling half-step)."""
+    q1 = _gas(P, 0, X, E1)[2]
+    q2 = _gas(P, 1, X2, E2)[2]
+    return _cool(E1, q1, h), _cool(E2, q2, h)
+
+
+@numba.njit(cache=True)
 def _advance(S, P, times, i, out, Z, kz, i_stop):
     """Advance the state S = [t, X, V, E1, E2, D] and record it at times[i:i_stop] into out[:, k].
 
@@ -154,9 +162,7 @@ def _advance(S, P, times, i, out, Z, kz, i_stop):
             if X - P[_s1] <= 0.0 or X2 - P[_s2] <= 0.0:
                 status = _COLLAPSE_L if X - P[_s1] <= 0.0 else _COLLAPSE_R
                 break
-            F1, g1, q1 = _gas(P, 0, X, E1)
-            F2, g2, q2 = _gas(P, 1, X2, E2)
-            e1, e2 = _cool(E1, q1, 0.5 * dt), _cool(E2, q2, 0.5 * dt)
+            e1, e2 = _cool_both(P, X, X2, E1, E2, 0.5 * dt)
             D += (E1 - e1) + (E2 - e2)
             E1, E2 = e1, e2
             # kick: forces, friction and noise at the mean energies of the step, friction at Vbar
@@ -187,9 +193,7 @@ def _advance(S, P, times, i, out, Z, kz, i_stop):
                 status = _COLLAPSE_L if (N1 > 0 and E1 <= 0.0) else _COLLAPSE_R
                 break
             # cool, drift
-            F1, g1, q1 = _gas(P, 0, X, E1)
-            F2, g2, q2 = _gas(P, 1, X2, E2)
-            e1, e2 = _cool(E1, q1, 0.5 * dt), _cool(E2, q2, 0.5 * dt)
+            e1, e2 = _cool_both(P, X, X2, E1, E2, 0.5 * dt)
             D += (E1 - e1) + (E2 - e2)
             E1, E2 = e1, e2
             X += 0.5 * V * dt

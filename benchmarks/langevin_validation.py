@@ -258,27 +258,23 @@ def cooling_table(dirs: list[Path], at: list[float], edges: list[float]) -> str:
         for k, t in enumerate(at):
             lines.append(f"| {d.name} | {t:.3g} | {e['X'][:, k].mean():.2f} | {xeq[:, k].mean():.2f} | {np.nanmean(r[:, k]):.3g} |")
     md = dirs[0]
-    A = hard_disks.haff_constant()
     acc = np.zeros((len(edges) - 1, 6))
     for f in _files(md):
         run = read_run(f, particles=False)
         cfg = config.from_dict(__import__("tomllib").loads(run.config_toml))
         t, o = run.time, run.obs
-        mid = lambda a: 0.5 * (a[1:] + a[:-1])
-        x, T1, T2 = mid(o["piston/position"]), mid(o["left/temperature"]), mid(o["right/temperature"])
+        x, T1, T2 = _mid(o["piston/position"]), _mid(o["left/temperature"]), _mid(o["right/temperature"])
         dD = np.diff(o["energy/dissipated"])
-        c = A * (1.0 - cfg.alpha ** 2) / cfg.Ly
         eta1 = math.pi * cfg.N1 / (4.0 * x * cfg.Ly)
         eta2 = math.pi * cfg.N2 / (4.0 * (cfg.Lx - x) * cfg.Ly)
         g1 = np.array([hard_disks.henderson_g(v) for v in eta1])
         g2 = np.array([hard_disks.henderson_g(v) for v in eta2])
-        h1 = c * cfg.N1 / x * np.sqrt(T1) * cfg.N1 * T1
-        h2 = c * cfg.N2 / (cfg.Lx - x) * np.sqrt(T2) * cfg.N2 * T2
+        h1, h2 = _haff_loss_rates(cfg, x, T1, T2)
         dt = np.diff(t)
         # disk-disk collisions per unit time of each chamber: (N_i / 2) nu_i (N_i^2 / 2 pairs)
         c1 = 0.5 * cfg.N1 * np.array([hard_disks.collision_frequency(cfg.N1 / (v * cfg.Ly), T) for v, T in zip(x, T1)]) * dt
         c2 = 0.5 * cfg.N2 * np.array([hard_disks.collision_frequency(cfg.N2 / ((cfg.Lx - v) * cfg.Ly), T) for v, T in zip(x, T2)]) * dt
-        w = np.searchsorted(edges, mid(t)) - 1
+        w = np.searchsorted(edges, _mid(t)) - 1
         for k in range(len(edges) - 1):
             s = w == k
             acc[k] += (dD[s].sum(), ((h1 + h2) * dt)[s].sum(), ((g1 * h1 + g2 * h2) * dt)[s].sum(),
@@ -292,28 +288,38 @@ def cooling_table(dirs: list[Path], at: list[float], edges: list[float]) -> str:
             "MD / N(N-1) count |\n|---|---|---|---|---|\n" + "\n".join(rows))
 
 
+def _mid(a):
+    """Midpoints of consecutive samples."""
+    return 0.5 * (a[1:] + a[:-1])
+
+
+def _haff_loss_rates(cfg, x, T1, T2):
+    """Each chamber's Haff energy loss per unit time at its own state (paper eq. 2, g = 1):
+    A (1 - alpha^2) (N_i / (X_i Ly)) sqrt(T_i) N_i T_i, X_1 = x, X_2 = Lx - x."""
+    from piston_cli import hard_disks
+    c = hard_disks.haff_constant() * (1.0 - cfg.alpha ** 2) / cfg.Ly
+    return (c * cfg.N1 / x * np.sqrt(T1) * cfg.N1 * T1,
+            c * cfg.N2 / (cfg.Lx - x) * np.sqrt(T2) * cfg.N2 * T2)
+
+
 def energy_budget_table(md: Path, edges: list[float]) -> str:
     """Each MD chamber's energy balance per time window, summed over the runs:
     dE_1 = -W_1 - D_1 + Q_1 with W_1 = sum F_1 V dt the work on the piston (the interval's mean
     force times the mean of its end velocities), D_1 the Haff loss at the chamber's own state
     (paper eq. 2, g = 1) and Q_1 the rest: the heat the gas gets that the closures have no term
     for (through the piston, or a cooling that is not Haff's); the same for gas 2 (W_2 = -sum F_2 V dt)."""
-    from piston_cli import hard_disks
-    A = hard_disks.haff_constant()
     acc = np.zeros((len(edges) - 1, 6))
     for f in _files(md):
         run = read_run(f, particles=False)
         cfg = config.from_dict(__import__("tomllib").loads(run.config_toml))
         t, o = run.time, run.obs
-        mid = lambda a: 0.5 * (a[1:] + a[:-1])
-        x, v, T1, T2 = mid(o["piston/position"]), mid(o["piston/velocity"]), mid(o["left/temperature"]), mid(o["right/temperature"])
+        x, v, T1, T2 = _mid(o["piston/position"]), _mid(o["piston/velocity"]), _mid(o["left/temperature"]), _mid(o["right/temperature"])
         dt = np.diff(t)
-        c = A * (1.0 - cfg.alpha ** 2) / cfg.Ly
-        D1 = c * cfg.N1 / x * np.sqrt(T1) * cfg.N1 * T1 * dt
-        D2 = c * cfg.N2 / (cfg.Lx - x) * np.sqrt(T2) * cfg.N2 * T2 * dt
+        h1, h2 = _haff_loss_rates(cfg, x, T1, T2)
+        D1, D2 = h1 * dt, h2 * dt
         W1, W2 = o["left/force"][1:] * v * dt, -o["right/force"][1:] * v * dt
         dE1, dE2 = cfg.N1 * np.diff(o["left/temperature"]), cfg.N2 * np.diff(o["right/temperature"])
-        w = np.searchsorted(edges, mid(t)) - 1
+        w = np.searchsorted(edges, _mid(t)) - 1
         for k in range(len(edges) - 1):
             s = w == k
             acc[k] += (dE1[s].sum(), W1[s].sum(), D1[s].sum(), dE2[s].sum(), W2[s].sum(), D2[s].sum())

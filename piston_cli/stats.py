@@ -12,32 +12,16 @@ The collapse and onset values stored in ``index.json`` use the default criteria 
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from piston_cli.analysis.collapse import quartiles  # noqa: F401 (re-exported)
+from piston_cli.analysis.collapse import Z95, quartiles, wilson_interval  # noqa: F401 (re-exported)
 from piston_cli.errors import GranpistonError, OutputError
 
-Z95 = 1.959963984540054
 DEFAULT_ETA = 0.5
 DEFAULT_ONSET = 0.2
-
-
-def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k/n (nan, nan for n = 0)."""
-    if n <= 0:
-        return (math.nan, math.nan)
-    p = k / n
-    z2 = z * z
-    denom = 1.0 + z2 / n
-    center = (p + z2 / (2 * n)) / denom
-    half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
-    lo = 0.0 if k == 0 else max(0.0, center - half)  # exact ends for 0 and n successes
-    hi = 1.0 if k == n else min(1.0, center + half)
-    return (lo, hi)
 
 
 def _key(params: Mapping[str, Any], keys: Sequence[str]) -> tuple:

@@ -17,7 +17,7 @@ from piston_cli.cli import main
 from piston_cli.config import from_dict
 from piston_cli.figures.common import PROVENANCE_KEY, read_png_text
 from piston_cli.io.h5md import read_run
-from piston_cli.stats import wilson_interval
+from scipy.stats import binomtest
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +61,8 @@ def test_figure_and_numbers_of_two_sweeps(sweeps, tmp_path):
         k, n = sides.count("left"), len(sides)
         assert e["runs"] == 12 and (e["collapsed"], e["left"]) == (n, k) and n >= 6
         assert e["P_left"] == pytest.approx(k / n)
-        assert e["P_left_ci95"] == pytest.approx(wilson_interval(k, n), abs=1e-12)  # scipy = our formula
+        ci = binomtest(k, n).proportion_ci(method="wilson")  # scipy's interval = the project's
+        assert e["P_left_ci95"] == pytest.approx([ci.low, ci.high], abs=1e-12)
         q1, med, q3 = np.percentile(times, [25, 50, 75])
         assert [e["collapse_time"][q] for q in ("q1", "median", "q3")] == pytest.approx([q1, med, q3])
         assert e["piston_temperature"]["100"] == pytest.approx(ratio, rel=1e-12)

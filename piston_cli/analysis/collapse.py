@@ -86,3 +86,20 @@ def quartiles(values: Iterable[float | None]) -> dict[str, Any]:
         return dict(n=0, median=None, q1=None, q3=None)
     q1, med, q3 = np.percentile(v, [25, 50, 75])
     return dict(n=int(v.size), median=float(med), q1=float(q1), q3=float(q3))
+
+
+Z95 = 1.959963984540054  # the two-sided 95 % normal quantile
+
+
+def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k/n (nan, nan for n = 0)."""
+    if n <= 0:
+        return (math.nan, math.nan)
+    p = k / n
+    z2 = z * z
+    denom = 1.0 + z2 / n
+    center = (p + z2 / (2 * n)) / denom
+    half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    lo = 0.0 if k == 0 else max(0.0, center - half)  # exact ends for 0 and n successes
+    hi = 1.0 if k == n else min(1.0, center + half)
+    return (lo, hi)

@@ -7,9 +7,10 @@ Per ensemble (the completed runs of one sweep directory, one parameter point):
 - the collapse time of every run: the first time a chamber is shorter than the scene's
   ``stop.wall_distance`` (the criterion the runs stop on; fig2b: 3 sigma), or, for a scene
   without one, reaches the area fraction 0.5 (analysis/collapse.py); its median and quartiles
-  over the runs that collapse (stats.quartiles);
+  over the runs that collapse (analysis.collapse.quartiles);
 - P(left), the fraction of the collapsed runs that collapsed on the left, with its 95 % Wilson
-  score interval (scipy.stats.binomtest);
+  score interval (analysis.collapse.wilson_interval, the one `stats` uses; a test checks it
+  against scipy.stats.binomtest);
 - the piston temperature M <V^2> / <T_gas>(t), T_gas = (N1 T1 + N2 T2) / (N1 + N2), both means
   over the runs still going at t (their sample at or before t): the ratio of the piston's
   kinetic temperature to the gas's (docs/theory.md section 7; 1 at equilibrium).
@@ -111,16 +112,6 @@ def load(sweep_dir: str | Path, grid: np.ndarray = GRID) -> Ensemble:
                     first_toml)
 
 
-def wilson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """The Wilson score interval of k successes in n trials (scipy.stats.binomtest)."""
-    from scipy.stats import binomtest
-
-    if n == 0:
-        return (math.nan, math.nan)
-    ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=confidence, method="wilson")
-    return (float(ci.low), float(ci.high))
-
-
 def at(ens: Ensemble, t: float) -> float | None:
     """The piston temperature at time t (the grid point at or before t), None without enough runs."""
     i = int(np.searchsorted(ens.grid, t * (1 + 1e-12), side="right") - 1)
@@ -131,9 +122,9 @@ def at(ens: Ensemble, t: float) -> float | None:
 
 def summary(ens: Ensemble, times: Sequence[float] = TIMES) -> dict:
     """The numbers of the figure for one ensemble."""
-    from piston_cli.analysis.collapse import quartiles
+    from piston_cli.analysis.collapse import quartiles, wilson_interval
 
-    lo, hi = wilson(ens.left, ens.collapsed)
+    lo, hi = wilson_interval(ens.left, ens.collapsed)
     return dict(
         dir=ens.dir, model=ens.model, runs=ens.runs, collapsed=ens.collapsed, left=ens.left,
         P_left=(ens.left / ens.collapsed) if ens.collapsed else None, P_left_ci95=[lo, hi],
